@@ -1,0 +1,1 @@
+"""The mainframe: road map, coordination planner, coordinators, CAV threads."""

@@ -1,0 +1,1 @@
+"""Shared runtime of the `minicity` command: link, faults, recorder, CLI."""

@@ -1,0 +1,25 @@
+"""`minicity bench NAME`: benchmarks that print one JSON object on stdout.
+
+Speed targets are met here, never in timed tests. Each benchmark module defines
+`configure(parser)` and `run(args) -> int`, and prints its result with `emit`.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from typing import Any
+
+# name → (module, one-line help); `minicity.cli` nests these under `minicity bench`.
+COMMANDS: dict[str, tuple[str, str]] = {
+    "link": ("minicity.bench.link", "one-way latency between two processes"),
+    "record": ("minicity.bench.record", "recorder throughput and completeness"),
+    "faults": ("minicity.bench.faults", "per-message overhead of the fault layer"),
+    "planner": ("minicity.bench.planner", "planner compute time against scipy and lab search"),
+}
+
+
+def emit(result: dict[str, Any]) -> None:
+    """Print a benchmark's result as one JSON object (the `--json` flag is accepted, always on)."""
+    sys.stdout.write(json.dumps(result, indent=2) + "\n")
+    sys.stdout.flush()

@@ -1,0 +1,83 @@
+"""The `minicity` command: one subcommand per process kind or tool.
+
+Each subcommand lives in its own module that defines `configure(parser)` and `run(args) -> int`;
+modules are imported only when their subcommand runs, so `minicity --help` stays fast and a
+process loads only what it uses.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from typing import NoReturn
+
+from minicity.errors import InputError
+
+# name → (module, one-line help)
+COMMANDS: dict[str, tuple[str, str]] = {
+    "demo": ("minicity.demo", "run a short live demo: router, publishers, recorder, replay check"),
+    "router": ("minicity.router", "run a Zenoh router for multi-machine labs"),
+    "record": ("minicity.recorder", "record every key under the prefix to MCAP"),
+    "replay": ("minicity.replay", "republish an MCAP recording with its original timing"),
+    "faults": ("minicity.faults_cli", "set, clear and show fault-injection rules at runtime"),
+    "alive": ("minicity.alive_cli", "list the processes alive on the link"),
+    "bench": ("minicity.bench", "benchmarks that print JSON"),
+    "plan": ("mainframe.plan_cli", "plan minimal exit times for requests in a JSONL file"),
+    "map": ("mainframe.map_cli", "inspect and draw road maps"),
+}
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line naming the argument and the reason."""
+
+    def error(self, message: str) -> NoReturn:
+        sys.stderr.write(f"{self.prog}: error: {message}\n")
+        raise SystemExit(2)
+
+
+def add_commands(
+    parser: argparse.ArgumentParser, table: dict[str, tuple[str, str]], argv: list[str], dest: str
+) -> None:
+    """Add one subparser per table entry; import and configure only the one argv names.
+
+    A module with its own `COMMANDS` table (e.g. `minicity.bench`) nests another level.
+    """
+    sub = parser.add_subparsers(dest=dest, metavar=dest.upper(), parser_class=OneLineParser)
+    sub.required = True
+    positional = [i for i, a in enumerate(argv) if not a.startswith("-")]
+    chosen = argv[positional[0]] if positional else None
+    for name, (module_name, help_text) in table.items():
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        if name != chosen:
+            continue
+        module = importlib.import_module(module_name)
+        if hasattr(module, "COMMANDS"):
+            add_commands(p, module.COMMANDS, argv[positional[0] + 1 :], dest=f"{dest}_{name}")
+        else:
+            module.configure(p)
+            p.set_defaults(_run=module.run)
+
+
+def build_parser(argv: list[str]) -> argparse.ArgumentParser:
+    """Build the parser, configuring only the subcommand named in argv (lazy imports)."""
+    parser = OneLineParser(prog="minicity", description=__doc__.splitlines()[0])
+    add_commands(parser, COMMANDS, argv, dest="command")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    parser = build_parser(argv)
+    args = parser.parse_args(argv)
+    try:
+        return int(args._run(args) or 0)
+    except InputError as exc:
+        sys.stderr.write(f"minicity {args.command}: error: {exc}\n")
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,1 @@
+"""Poses from a real motion-capture system or emulated from ground truth."""

@@ -1,0 +1,1 @@
+"""Every message type, its JSON Schema, and the registry of key expressions."""
