@@ -60,7 +60,5 @@ class Zone:
             if c.path_i == path:
                 out.append(c)
             elif c.path_j == path:
-                out.append(
-                    Conflict(c.node, c.kind, c.path_j, c.s_j, c.path_i, c.s_i, c.x, c.y)
-                )
+                out.append(Conflict(c.node, c.kind, c.path_j, c.s_j, c.path_i, c.s_i, c.x, c.y))
         return out

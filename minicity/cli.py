@@ -22,6 +22,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "replay": ("minicity.replay", "republish an MCAP recording with its original timing"),
     "faults": ("minicity.faults_cli", "set, clear and show fault-injection rules at runtime"),
     "alive": ("minicity.alive_cli", "list the processes alive on the link"),
+    "probe": ("minicity.probe", "send or receive test traffic and report link quality"),
     "bench": ("minicity.bench", "benchmarks that print JSON"),
     "plan": ("mainframe.plan_cli", "plan minimal exit times for requests in a JSONL file"),
     "map": ("mainframe.map_cli", "inspect and draw road maps"),

@@ -1,8 +1,8 @@
 """One exception tree for minicity.
 
-    MinicityError
-     ├── InputError      bad file or argument given by a user → one line, exit code 2
-     └── LinkError       the Zenoh link could not do what was asked (open, request timeout)
+MinicityError
+ ├── InputError      bad file or argument given by a user → one line, exit code 2
+ └── LinkError       the Zenoh link could not do what was asked (open, request timeout)
 """
 
 from __future__ import annotations

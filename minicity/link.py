@@ -1,0 +1,487 @@
+"""The link: Zenoh sessions with typed publishers and subscribers, queryables, liveliness and
+fault injection.
+
+A process opens one `Link` (a context manager). Everything it sends or receives goes through
+the key registry (`schemas.keys`) and is encoded and validated by `schemas.codec`. A bad payload
+is counted, logged rate-limited and dropped: nothing received can raise into the process. Every
+link declares a liveliness token `<prefix>/alive/<kind>/<id>`, follows the fault rule set on
+`<prefix>/admin/faults`, and answers `<prefix>/admin/link/<kind>/<id>` with its counters.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import threading
+import time
+from collections.abc import Callable
+from typing import Any, Generic, TypeVar
+
+import msgspec
+import zenoh
+
+from minicity.config import LinkConfig
+from minicity.errors import LinkError
+from minicity.faults import FaultChannel, FaultEngine, check_rule
+from minicity.ratelog import RateLimitedLog
+from minicity.scheduler import Scheduler
+from schemas import codec
+from schemas.admin import FaultRuleSet, LinkQuery, LinkReport, SubscriptionStats
+from schemas.header import Header
+from schemas.keys import ALIVE, FAULT_RULES, LINK_REPORT, Keys, Service, Topic, check_chunk
+
+T = TypeVar("T")
+Q = TypeVar("Q")
+R = TypeVar("R")
+
+log = logging.getLogger("minicity.link")
+_DECODE_ERRORS = (msgspec.DecodeError, msgspec.ValidationError, UnicodeDecodeError)
+
+
+def zenoh_config(cfg: LinkConfig) -> zenoh.Config:
+    """A Zenoh config from a LinkConfig: never multicast scouting (traffic stays where the
+    endpoints say), gossip between peers so a mesh forms from one meeting point."""
+    zc = zenoh.Config()
+    settings: dict[str, Any] = {
+        "mode": cfg.mode,
+        "connect/endpoints": cfg.connect,
+        "listen/endpoints": cfg.listen,
+        "scouting/multicast/enabled": False,
+        "scouting/gossip/enabled": cfg.gossip,
+        "transport/link/tx/lease": cfg.lease_ms,
+    }
+    settings.update(cfg.zenoh)
+    for path, value in settings.items():
+        zc.insert_json5(path, json.dumps(value))
+    return zc
+
+
+class Publisher(Generic[T]):
+    """Sends one topic's messages on one key; stamps headers with `header()`."""
+
+    def __init__(self, link: Link, topic: Topic[T], key: str) -> None:
+        self.key = key
+        self.topic = topic
+        self._link = link
+        self._seq = 0
+        self._seq_lock = threading.Lock()
+        self._pub = link.session.declare_publisher(
+            key,
+            encoding=zenoh.Encoding.APPLICATION_JSON,
+            congestion_control=(
+                zenoh.CongestionControl.BLOCK if topic.reliable else zenoh.CongestionControl.DROP
+            ),
+            express=topic.express,
+        )
+        self._faults: FaultChannel = link.faults.channel(f"pub:{key}", "send")
+
+    def header(self, stamp_ns: int | None = None) -> Header:
+        """The next header of this stream: this node, the next sequence number, now."""
+        with self._seq_lock:
+            seq = self._seq
+            self._seq += 1
+        return Header(self._link.node, seq, time.time_ns() if stamp_ns is None else stamp_ns)
+
+    def matched(self) -> bool:
+        """True once at least one subscriber anywhere matches this key."""
+        return bool(self._pub.matching_status.matching)
+
+    def wait_matched(self, timeout_s: float) -> bool:
+        deadline = time.monotonic() + timeout_s
+        while not self.matched():
+            if time.monotonic() > deadline:
+                return False
+            time.sleep(0.005)
+        return True
+
+    def put(self, msg: T) -> None:
+        self.put_bytes(codec.encode(msg))
+
+    def put_bytes(self, payload: bytes) -> None:
+        delays = self._faults.decide(self.key, time.time_ns())
+        if delays is None:
+            self._pub.put(payload)
+            return
+        for d in delays:
+            if d <= 0:
+                self._pub.put(payload)
+            else:
+                self._link.scheduler.call_later(d, self._put_late, payload)
+
+    def _put_late(self, payload: bytes) -> None:
+        if not self._link.closed:
+            self._pub.put(payload)
+
+    def close(self) -> None:
+        try:
+            self._pub.undeclare()
+        except zenoh.ZError:
+            pass
+
+
+class Subscription(Generic[T]):
+    """Receives one topic on a key expression, through the fault layer, decoded and validated.
+
+    Counters live in `stats`; `handle()` is the whole receive pipeline (also used by benchmarks).
+    """
+
+    def __init__(
+        self,
+        link: Link,
+        topic: Topic[T],
+        expr: str,
+        callback: Callable[[T], None],
+        apply_faults: bool = True,
+    ) -> None:
+        self.topic = topic
+        self.expr = expr
+        self.stats = SubscriptionStats(key=expr)
+        self._link = link
+        self._callback = callback
+        self._decoder = codec.decoder(topic.type)
+        self._max = link.config.max_payload_bytes
+        stream = f"sub:{expr}:{len(link._subscriptions)}"  # stable: seeds repeat run to run
+        self._faults = link.faults.channel(stream, "receive") if apply_faults else None
+        self._sub = link.session.declare_subscriber(expr, self._on_sample)
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        try:
+            self.handle(str(sample.key_expr), sample.payload.to_bytes())
+        except Exception:  # never let anything escape into Zenoh's thread
+            self._link.ratelog.warning(f"sub-crash:{self.expr}", "receive on %s failed", self.expr)
+
+    def handle(self, key: str, payload: bytes) -> None:
+        st = self.stats
+        st.received += 1
+        if len(payload) > self._max:
+            st.oversize += 1
+            self._link.ratelog.warning(
+                f"oversize:{self.expr}",
+                "dropped %d-byte payload on %s (limit %d)",
+                len(payload),
+                key,
+                self._max,
+            )
+            return
+        delays = self._faults.decide(key, time.time_ns()) if self._faults is not None else None
+        if delays is None:
+            self._deliver(key, payload)
+            return
+        if not delays:
+            st.fault_dropped += 1
+            return
+        for d in delays:
+            if d <= 0:
+                self._deliver(key, payload)
+            else:
+                self._link.scheduler.call_later(d, self._deliver, key, payload)
+
+    def _deliver(self, key: str, payload: bytes) -> None:
+        st = self.stats
+        try:
+            msg = self._decoder.decode(payload)
+        except _DECODE_ERRORS as exc:
+            st.bad_payload += 1
+            self._link.ratelog.warning(
+                f"bad:{self.expr}", "dropped bad payload on %s: %s", key, exc
+            )
+            return
+        try:
+            self._callback(msg)
+        except Exception:
+            st.handler_errors += 1
+            log.exception("handler for %s failed", key)
+            return
+        st.delivered += 1
+
+    def close(self) -> None:
+        try:
+            self._sub.undeclare()
+        except zenoh.ZError:
+            pass
+
+
+class Closable:
+    """A Zenoh declaration that can be undeclared twice without error."""
+
+    def __init__(self, declared: Any) -> None:
+        self._declared: Any = declared
+
+    def close(self) -> None:
+        if self._declared is not None:
+            try:
+                self._declared.undeclare()
+            except zenoh.ZError:
+                pass
+            self._declared = None
+
+
+RawCallback = Callable[[str, bytes, int], None]
+
+
+class RawSubscription:
+    """Receives bytes as they are on the wire, without decoding or faults (the recorder)."""
+
+    def __init__(self, link: Link, expr: str, callback: RawCallback) -> None:
+        self.stats = SubscriptionStats(key=expr)
+        self._link = link
+        self._callback = callback
+        self._sub = link.session.declare_subscriber(expr, self._on_sample)
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        self.stats.received += 1
+        try:
+            self._callback(str(sample.key_expr), sample.payload.to_bytes(), time.time_ns())
+            self.stats.delivered += 1
+        except Exception:
+            self.stats.handler_errors += 1
+            log.exception("raw handler for %s failed", sample.key_expr)
+
+    def close(self) -> None:
+        try:
+            self._sub.undeclare()
+        except zenoh.ZError:
+            pass
+
+
+class Link:
+    """One process's connection to the city: a Zenoh session plus minicity's contracts.
+
+    `kind` and `id` name the process (node `kind/id`, e.g. `agent/7`) in liveliness tokens,
+    headers and fault rules.
+    """
+
+    def __init__(
+        self,
+        config: LinkConfig,
+        kind: str,
+        id: str,
+        *,
+        follow_faults: bool = True,
+    ) -> None:
+        self.config = config
+        self.keys = Keys(config.prefix)
+        self.kind = check_chunk(kind, "kind")
+        self.id = check_chunk(id, "id")
+        self.node = f"{kind}/{id}"
+        self.ratelog = RateLimitedLog(log)
+        self.scheduler = Scheduler()
+        for rule in config.faults:
+            check_rule(rule)
+        self.faults = FaultEngine(self.node, config.faults)
+        self.closed = False
+        self._closeables: list[Publisher[Any] | Subscription[Any] | RawSubscription | Closable] = []
+        self._subscriptions: list[Subscription[Any] | RawSubscription] = []
+        try:
+            self.session = zenoh.open(zenoh_config(config))
+        except zenoh.ZError as exc:
+            raise LinkError(f"cannot open Zenoh session ({config.mode}): {exc}") from None
+        self._token: Closable | None = None
+        if follow_faults:
+            self.subscribe(FAULT_RULES, self._on_rules, apply_faults=False)
+            self.serve(LINK_REPORT, self._report, kind=kind, id=id)
+            # Discovery of the others takes a few ms after open: ask for their rule set in the
+            # background, twice, rather than delay every process's start.
+            fetcher = threading.Thread(target=self._fetch_rules, name="fault-rules", daemon=True)
+            fetcher.start()
+
+    def ready(self) -> None:
+        """Declare this process's liveliness token: call once its subscriptions are in place,
+        so whoever waits for it can rely on being heard. Safe to call twice."""
+        if self._token is None:
+            self._token = Closable(
+                self.session.liveliness().declare_token(
+                    self.keys.key(ALIVE, kind=self.kind, id=self.id)
+                )
+            )
+            self._closeables.append(self._token)
+
+    # --- context manager -------------------------------------------------------------
+    def __enter__(self) -> Link:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Undeclare everything and close the session; safe to call twice."""
+        if self.closed:
+            return
+        self.closed = True
+        self.scheduler.close()
+        for c in reversed(self._closeables):
+            c.close()
+        try:
+            self.session.close()
+        except zenoh.ZError:
+            pass
+
+    # --- pub/sub ---------------------------------------------------------------------
+    def publisher(self, topic: Topic[T], **params: str) -> Publisher[T]:
+        pub = Publisher(self, topic, self.keys.key(topic, **params))
+        self._closeables.append(pub)
+        return pub
+
+    def subscribe(
+        self,
+        topic: Topic[T],
+        callback: Callable[[T], None],
+        *,
+        apply_faults: bool = True,
+        **params: str,
+    ) -> Subscription[T]:
+        """Subscribe to `topic`; parameters left out match every value."""
+        sub = Subscription(self, topic, self.keys.expr(topic, **params), callback, apply_faults)
+        self._subscriptions.append(sub)
+        self._closeables.append(sub)
+        return sub
+
+    def subscribe_raw(self, expr: str, callback: RawCallback) -> RawSubscription:
+        sub = RawSubscription(self, expr, callback)
+        self._subscriptions.append(sub)
+        self._closeables.append(sub)
+        return sub
+
+    def put_raw(self, key: str, payload: bytes) -> None:
+        """Send bytes on a key (replay): no stamping, no faults."""
+        self.session.put(key, payload, encoding=zenoh.Encoding.APPLICATION_JSON)
+
+    # --- request/reply ---------------------------------------------------------------
+    def serve(self, service: Service[Q, R], handler: Callable[[Q], R], **params: str) -> Closable:
+        """Answer requests on `service`; a bad request gets an error reply, never a crash."""
+        key = self.keys.key(service, **params)
+        decoder = codec.decoder(service.request)
+
+        def on_query(query: zenoh.Query) -> None:
+            try:
+                payload = query.payload.to_bytes() if query.payload is not None else b"{}"
+                request = decoder.decode(payload)
+            except _DECODE_ERRORS as exc:
+                self.ratelog.warning(f"badq:{key}", "bad request on %s: %s", key, exc)
+                query.reply_err(f"bad request: {exc}")
+                return
+            try:
+                reply = handler(request)
+            except Exception as exc:
+                log.exception("service %s failed", key)
+                query.reply_err(f"{type(exc).__name__}: {exc}")
+                return
+            query.reply(key, codec.encode(reply), encoding=zenoh.Encoding.APPLICATION_JSON)
+
+        q = Closable(self.session.declare_queryable(key, on_query))
+        self._closeables.append(q)
+        return q
+
+    def request(
+        self, service: Service[Q, R], request: Q, *, timeout_s: float = 1.0, **params: str
+    ) -> list[R]:
+        """Ask every server matching `params` (left out: all); returns the decoded replies.
+
+        Error replies and undecodable replies are logged and left out.
+        """
+        expr = self.keys.expr(service, **params)
+        replies = self.session.get(
+            expr,
+            payload=codec.encode(request),
+            timeout=timeout_s,
+            target=zenoh.QueryTarget.ALL,
+            consolidation=zenoh.ConsolidationMode.NONE,
+        )
+        decoder = codec.decoder(service.reply)
+        out: list[R] = []
+        for reply in replies:
+            if reply.ok is None:
+                log.warning("error reply on %s: %s", expr, _text(reply.err.payload.to_bytes()))
+                continue
+            try:
+                out.append(decoder.decode(reply.ok.payload.to_bytes()))
+            except _DECODE_ERRORS as exc:
+                self.ratelog.warning(f"badr:{expr}", "bad reply on %s: %s", expr, exc)
+        return out
+
+    def request_one(
+        self, service: Service[Q, R], request: Q, *, timeout_s: float = 1.0, **params: str
+    ) -> R:
+        """Ask one concrete server; LinkError if it does not answer in time."""
+        replies = self.request(service, request, timeout_s=timeout_s, **params)
+        if not replies:
+            raise LinkError(f"no reply from {self.keys.expr(service, **params)} in {timeout_s} s")
+        return replies[0]
+
+    # --- liveliness ------------------------------------------------------------------
+    def alive(self, kind: str | None = None, timeout_s: float = 1.0) -> set[tuple[str, str]]:
+        """The (kind, id) of every process whose token is present now."""
+        params = {"kind": kind} if kind else {}
+        out: set[tuple[str, str]] = set()
+        for reply in self.session.liveliness().get(
+            self.keys.expr(ALIVE, **params), timeout=timeout_s
+        ):
+            if reply.ok is not None:
+                found = self.keys.match(str(reply.ok.key_expr))
+                if found:
+                    out.add((found[1]["kind"], found[1]["id"]))
+        return out
+
+    def watch_alive(
+        self, callback: Callable[[str, str, bool], None], kind: str | None = None
+    ) -> Closable:
+        """Call `callback(kind, id, alive)` for every process present now and every change."""
+        params = {"kind": kind} if kind else {}
+
+        def on_change(sample: zenoh.Sample) -> None:
+            found = self.keys.match(str(sample.key_expr))
+            if found:
+                try:
+                    callback(found[1]["kind"], found[1]["id"], sample.kind == zenoh.SampleKind.PUT)
+                except Exception:
+                    log.exception("liveliness handler failed")
+
+        sub = Closable(
+            self.session.liveliness().declare_subscriber(
+                self.keys.expr(ALIVE, **params), on_change, history=True
+            )
+        )
+        self._closeables.append(sub)
+        return sub
+
+    # --- fault rules -----------------------------------------------------------------
+    def _on_rules(self, ruleset: FaultRuleSet) -> None:
+        for rule in ruleset.rules:
+            try:
+                check_rule(rule)
+            except ValueError as exc:
+                self.ratelog.warning(
+                    "badrules", "ignored fault rule set v%d: %s", ruleset.version, exc
+                )
+                return
+        if self.faults.update(ruleset):
+            log.info(
+                "%s: fault rules v%d (%d rules)", self.node, ruleset.version, len(ruleset.rules)
+            )
+
+    def _fetch_rules(self) -> None:
+        """A late joiner takes the newest rule set any running process holds."""
+        reports = self.request(LINK_REPORT, LinkQuery(), timeout_s=0.5)
+        newest = max(
+            (r.rules for r in reports if r.rules is not None and r.node != self.node),
+            key=lambda rs: rs.version,
+            default=None,
+        )
+        if newest is not None:
+            self._on_rules(newest)
+
+    def _report(self, _query: LinkQuery) -> LinkReport:
+        return LinkReport(
+            header=Header(self.node, 0, time.time_ns()),
+            node=self.node,
+            pid=os.getpid(),
+            rules_version=self.faults.version,
+            rules=self.faults.ruleset,
+            counters=list(self.faults.counters.values()),
+            subscriptions=[s.stats for s in self._subscriptions],
+        )
+
+
+def _text(payload: bytes) -> str:
+    return payload.decode("utf-8", "replace")

@@ -1,0 +1,185 @@
+"""The registry of key expressions: every key minicity uses, its message type, under a prefix.
+
+No code outside this module builds a key by hand. A `Topic` is a pub/sub stream, a `Service` a
+queryable (request → reply), a `Token` a liveliness token. Patterns are relative to the prefix
+(default `minicity`, configurable so that two experiments can share one router) and name
+their parameters in braces; each parameter fills exactly one key chunk.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from typing import Any, Generic, TypeVar
+
+from schemas import admin, foxglove, vehicle
+
+T = TypeVar("T")
+R = TypeVar("R")
+
+_CHUNK = re.compile(r"^[A-Za-z0-9_.\-]+$")
+_PARAM = re.compile(r"\{(\w+)\}")
+
+
+def check_chunk(value: str, what: str) -> str:
+    """A value that fills one key chunk: no '/', wildcards, spaces or Zenoh's reserved marks."""
+    if not _CHUNK.match(value):
+        raise ValueError(f"{what} {value!r} is not a valid key chunk (letters, digits, _ . -)")
+    return value
+
+
+@dataclass(frozen=True, slots=True)
+class _Pattern:
+    pattern: str  # relative to the prefix, e.g. "vehicle/{car}/status"
+    params: tuple[str, ...] = field(init=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "params", tuple(_PARAM.findall(self.pattern)))
+
+    def fill(self, params: dict[str, str], wildcard: bool) -> str:
+        unknown = set(params) - set(self.params)
+        if unknown:
+            raise ValueError(f"{self.pattern}: unknown parameter(s) {sorted(unknown)}")
+        parts = {}
+        for name in self.params:
+            if name in params:
+                parts[name] = check_chunk(str(params[name]), name)
+            elif wildcard:
+                parts[name] = "*"
+            else:
+                raise ValueError(f"{self.pattern}: missing parameter {name!r}")
+        return self.pattern.format(**parts)
+
+
+@dataclass(frozen=True, slots=True)
+class Topic(_Pattern, Generic[T]):
+    """A pub/sub stream of one message type."""
+
+    type: Any = None
+    schema_name: str = ""
+    reliable: bool = True  # block the publisher rather than drop when a link is congested
+    express: bool = False  # send at once, without batching (low-latency control data)
+
+
+@dataclass(frozen=True, slots=True)
+class Service(_Pattern, Generic[T, R]):
+    """A queryable: a request of one type answered by a reply of another."""
+
+    request: Any = None
+    reply: Any = None
+
+
+@dataclass(frozen=True, slots=True)
+class Token(_Pattern):
+    """A liveliness token: present while its process lives."""
+
+
+TRUTH = Topic(
+    "truth/{body}", type=vehicle.TruthPose, schema_name="minicity.TruthPose", express=True
+)
+MOCAP = Topic(
+    "mocap/{body}", type=vehicle.MocapPose, schema_name="minicity.MocapPose", express=True
+)
+REFERENCE = Topic(
+    "vehicle/{car}/reference",
+    type=vehicle.Reference,
+    schema_name="minicity.Reference",
+    express=True,
+)
+STATUS = Topic(
+    "vehicle/{car}/status", type=vehicle.VehicleStatus, schema_name="minicity.VehicleStatus"
+)
+MANUAL = Topic(
+    "vehicle/{car}/manual",
+    type=vehicle.ManualCommand,
+    schema_name="minicity.ManualCommand",
+    express=True,
+)
+ESTOP = Topic("estop", type=vehicle.EStop, schema_name="minicity.EStop", express=True)
+VIZ_POSE = Topic(
+    "viz/pose/{body}", type=foxglove.PoseInFrame, schema_name="foxglove.PoseInFrame", reliable=False
+)
+VIZ_TF = Topic(
+    "viz/tf/{body}",
+    type=foxglove.FrameTransform,
+    schema_name="foxglove.FrameTransform",
+    reliable=False,
+)
+VIZ_SCENE = Topic(
+    "viz/scene/{name}",
+    type=foxglove.SceneUpdate,
+    schema_name="foxglove.SceneUpdate",
+    reliable=False,
+)
+FAULT_RULES = Topic("admin/faults", type=admin.FaultRuleSet, schema_name="minicity.FaultRuleSet")
+BENCH = Topic("bench/{stream}", type=admin.BenchSample, schema_name="minicity.BenchSample")
+
+LINK_REPORT = Service("admin/link/{kind}/{id}", request=admin.LinkQuery, reply=admin.LinkReport)
+
+ALIVE = Token("alive/{kind}/{id}")
+
+TOPICS: tuple[Topic[Any], ...] = (
+    TRUTH,
+    MOCAP,
+    REFERENCE,
+    STATUS,
+    MANUAL,
+    ESTOP,
+    VIZ_POSE,
+    VIZ_TF,
+    VIZ_SCENE,
+    FAULT_RULES,
+    BENCH,
+)
+SERVICES: tuple[Service[Any, Any], ...] = (LINK_REPORT,)
+TOKENS: tuple[Token, ...] = (ALIVE,)
+
+
+class Keys:
+    """The registry bound to one prefix: builds keys and tells what a received key is."""
+
+    def __init__(self, prefix: str = "minicity") -> None:
+        for chunk in prefix.split("/"):
+            check_chunk(chunk, "prefix chunk")
+        self.prefix = prefix
+        self._matchers: list[tuple[re.Pattern[str], _Pattern]] = []
+        for entry in (*TOPICS, *SERVICES, *TOKENS):
+            rx = re.escape(entry.pattern)
+            for name in entry.params:
+                rx = rx.replace(re.escape("{" + name + "}"), f"(?P<{name}>[^/]+)")
+            self._matchers.append((re.compile(f"^{re.escape(prefix)}/{rx}$"), entry))
+        self._cache: dict[str, tuple[_Pattern, dict[str, str]] | None] = {}
+
+    def key(self, entry: _Pattern, **params: str) -> str:
+        """The concrete key for `entry`; every parameter is required."""
+        return f"{self.prefix}/{entry.fill(params, wildcard=False)}"
+
+    def expr(self, entry: _Pattern, **params: str) -> str:
+        """A key expression for `entry`; parameters left out match anything."""
+        return f"{self.prefix}/{entry.fill(params, wildcard=True)}"
+
+    def everything(self) -> str:
+        """The key expression for every key under the prefix."""
+        return f"{self.prefix}/**"
+
+    def match(self, key: str) -> tuple[_Pattern, dict[str, str]] | None:
+        """What `key` is (its topic, service or token) and its parameters, or None."""
+        if key in self._cache:
+            return self._cache[key]
+        found = None
+        for rx, entry in self._matchers:
+            m = rx.match(key)
+            if m:
+                found = (entry, m.groupdict())
+                break
+        if len(self._cache) < 100_000:
+            self._cache[key] = found
+        return found
+
+    def topic_of(self, key: str) -> Topic[Any] | None:
+        found = self.match(key)
+        return found[0] if found and isinstance(found[0], Topic) else None
+
+    def relative(self, key: str) -> str:
+        """`key` without the prefix (for display)."""
+        return key[len(self.prefix) + 1 :] if key.startswith(self.prefix + "/") else key

@@ -1,0 +1,135 @@
+"""The link across real processes: pub/sub, queryables, liveliness, garbage, config errors."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import msgspec
+
+from helpers import last_json, wait_output, wait_until
+from minicity.link import Link, zenoh_config
+from schemas.admin import BenchSample, LinkQuery
+from schemas.keys import BENCH, LINK_REPORT
+
+
+def test_pub_sub_across_processes(link_env):
+    sub = link_env.spawn("sub", "probe", "sub", "--expect", "500", "--duration", "20")
+    wait_output(sub, "ready")
+    pub = link_env.spawn("pub", "probe", "pub", "--count", "500", "--rate", "2000")
+    assert link_env.group.wait(pub, 30) == 0
+    assert link_env.group.wait(sub, 30) == 0
+    streams = last_json(sub)["streams"]
+    (stats,) = streams.values()
+    assert stats["unique"] == 500 and stats["lost"] == 0 and stats["duplicates"] == 0
+
+
+def test_queryable_across_processes_and_bad_requests(link_env):
+    with Link(link_env.config, "test", "q") as link:
+        assert wait_until(lambda: bool(link.request(LINK_REPORT, LinkQuery(), kind="router")), 5)
+        (report,) = link.request(LINK_REPORT, LinkQuery(), kind="router")
+        assert report.node.startswith("router/") and report.pid != os.getpid()
+        # A request that is not a LinkQuery gets an error reply; the server lives on.
+        expr = link.keys.expr(LINK_REPORT, kind="router")
+        replies = list(link.session.get(expr, payload=b"\x00garbage", timeout=2.0))
+        assert replies and all(r.err is not None for r in replies)
+        assert b"bad request" in replies[0].err.payload.to_bytes()
+        assert link.request(LINK_REPORT, LinkQuery(), kind="router")
+
+
+def test_killed_process_liveliness_disappears(link_env):
+    sub = link_env.spawn("sub", "probe", "sub", "--duration", "30", expected_exit=False)
+    wait_output(sub, "ready")
+    kind, id = "probe", f"probe{sub.pid}"
+    seen: dict[bool, float] = {}
+    lock = threading.Lock()
+
+    def on_change(k: str, i: str, alive: bool) -> None:
+        if (k, i) == (kind, id):
+            with lock:
+                seen[alive] = time.monotonic()
+
+    with Link(link_env.config, "test", "watch") as link:
+        link.watch_alive(on_change)
+        assert wait_until(lambda: True in seen, 5)
+        killed = time.monotonic()
+        os.kill(sub.pid, signal.SIGKILL)
+        assert wait_until(lambda: False in seen, 5), "token did not disappear"
+        assert seen[False] - killed < 1.0
+        assert (kind, id) not in link.alive()
+
+
+def test_garbage_on_a_subscribed_key_is_counted_and_survived(link_env):
+    sub = link_env.spawn("sub", "probe", "sub", "--expect", "100", "--duration", "30")
+    wait_output(sub, "ready")
+    with Link(link_env.config, "test", "garbage") as link:
+        key = link.keys.key(BENCH, stream="probe")
+        bad = [
+            os.urandom(64),
+            b"",
+            b'{"header": {"source": 1, "seq": "x", "stamp_ns": -1}}',  # wrong types
+            b'{"header": {"source": "a", "seq": 0, "stamp_ns": 1}, "data": NaN}',
+            b'{"header": {"source": "a", "seq": 1e999, "stamp_ns": 1}}',
+            msgspec.json.encode({"header": None}),
+            b"x" * (10 * 1024 * 1024),  # 10 MB
+        ]
+        pub = link.session.declare_publisher(key)
+        time.sleep(0.3)
+        for payload in bad:
+            pub.put(payload)
+        typed = link.publisher(BENCH, stream="probe")
+        for _ in range(100):
+            typed.put(BenchSample(typed.header(), "ok"))
+    assert link_env.group.wait(sub, 30) == 0
+    result = last_json(sub)
+    assert result["link"]["delivered"] == 100
+    assert result["link"]["bad_payload"] == len(bad) - 1
+    assert result["link"]["received"] == 100 + len(bad)
+    log = sub.stderr_tail(40)
+    assert "dropped 10485760-byte payload" in log and "dropped bad payload" in log
+
+
+def test_malformed_link_config_is_one_line_exit_2(tmp_path):
+    bad = tmp_path / "link.yaml"
+    bad.write_text("mode: peer\nlease_ms: soon\n")
+    r = subprocess.run(
+        [sys.executable, "-m", "minicity.cli", "probe", "sub", "--link-config", str(bad)],
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1, r.stderr
+    assert str(bad) in lines[0] and "lease_ms" in lines[0]
+    unknown = tmp_path / "unknown.yaml"
+    unknown.write_text("mode: peer\nlisten_on: []\n")
+    r = subprocess.run(
+        [sys.executable, "-m", "minicity.cli", "record", "x.mcap", "--link-config", str(unknown)],
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
+    assert r.returncode == 2 and "listen_on" in r.stderr and len(r.stderr.splitlines()) == 1
+
+
+def test_bad_argument_is_one_line_exit_2():
+    r = subprocess.run(
+        [sys.executable, "-m", "minicity.cli", "probe", "sub", "--rate", "fast"],
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
+    assert "--rate" in r.stderr
+
+
+def test_link_closes_twice_and_never_scouts_by_multicast(link_env):
+    link = Link(link_env.config, "test", "twice")
+    link.close()
+    link.close()
+    assert zenoh_config(link_env.config).get_json("scouting/multicast/enabled") == "false"
