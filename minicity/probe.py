@@ -94,10 +94,14 @@ def publish(
     size: int,
     wait_s: float = 10.0,
     stop: threading.Event | None = None,
+    start_at: float = 0.0,
 ) -> int:
-    """Send `count` BenchSamples of about `size` bytes at `rate_hz` (0: as fast as possible)."""
+    """Send `count` BenchSamples of about `size` bytes at `rate_hz` (0: as fast as possible),
+    once a subscriber is there and, if given, from Unix time `start_at` on."""
     pub = link.publisher(BENCH, stream=stream)
     pub.wait_matched(wait_s)
+    if start_at and (wait := start_at - time.time()) > 0:
+        time.sleep(wait)
     pad = "x" * max(0, size - 90)
     period = 1.0 / rate_hz if rate_hz > 0 else 0.0
     start = time.perf_counter()
@@ -121,6 +125,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--count", type=int, default=1000, help="pub: messages to send")
     parser.add_argument("--rate", type=float, default=1000.0, help="pub: messages/s (0: max)")
     parser.add_argument("--size", type=int, default=200, help="pub: payload bytes")
+    parser.add_argument(
+        "--start-at",
+        type=float,
+        default=0.0,
+        metavar="UNIX_S",
+        help="pub: start sending at this time (several publishers at once)",
+    )
     parser.add_argument("--duration", type=float, default=0.0, help="sub: stop after S s")
     parser.add_argument("--expect", type=int, default=0, help="sub: stop after N messages")
     parser.add_argument("--samples", action="store_true", help="sub: include every latency")
@@ -134,7 +145,15 @@ def run(args: argparse.Namespace) -> int:
     with Link(link_config(args), "probe", args.id) as link:
         if args.role == "pub":
             link.ready()
-            sent = publish(link, args.stream, args.count, args.rate, args.size, stop=stop)
+            sent = publish(
+                link,
+                args.stream,
+                args.count,
+                args.rate,
+                args.size,
+                stop=stop,
+                start_at=args.start_at,
+            )
             time.sleep(0.2)  # let the last messages leave before the session closes
             print(json.dumps({"sent": sent, "node": link.node}), flush=True)
             return 0

@@ -1,0 +1,137 @@
+"""The MCAP recorder and replay, against real publisher processes and the mcap reader."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import time
+from collections import Counter
+
+from mcap.exceptions import EndOfFile
+from mcap.reader import make_reader
+from mcap.records import Channel, Message
+from mcap.stream_reader import StreamReader
+
+from helpers import last_json, wait_output, wait_until
+from minicity.link import Link
+from schemas.keys import ALIVE, BENCH
+
+
+def start_recorder(link_env, path, *extra):
+    rec = link_env.spawn(
+        "recorder", "record", str(path), "--id", "rec", *extra, expected_exit=False
+    )
+    with Link(link_env.config, "test", "wait-rec", follow_faults=False) as link:
+        assert wait_until(lambda: ("recorder", "rec") in link.alive(), 15), rec.stderr_tail()
+    return rec
+
+
+def read_all(path):
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        messages = [(s, c, m) for s, c, m in reader.iter_messages()]
+    return summary, messages
+
+
+def test_four_publishers_twenty_thousand_messages_all_recorded(link_env, tmp_path):
+    path = tmp_path / "run.mcap"
+    rec = start_recorder(link_env, path)
+    start = f"{time.time() + 2.0:.3f}"  # all four start together, after their start-up
+    argv = ["probe", "pub", "--count", "5000", "--rate", "3000", "--start-at", start]
+    pubs = [link_env.spawn(f"pub{i}", *argv, "--stream", f"s{i}", "--id", f"pub{i}")
+            for i in range(4)]
+    for p in pubs:
+        assert link_env.group.wait(p, 60) == 0, p.stderr_tail()
+    time.sleep(0.3)
+    rec.popen.send_signal(signal.SIGINT)
+    assert link_env.group.wait(rec, 30) == 0, rec.stderr_tail()
+    summary, messages = read_all(path)
+    assert summary is not None and summary.statistics is not None  # finished properly
+    bench = [(s, c, m) for s, c, m in messages if c.topic.startswith(f"{link_env.prefix}/bench/")]
+    per_channel = Counter(c.topic for _, c, _ in bench)
+    assert len(bench) == 20_000, per_channel
+    assert set(per_channel.values()) == {5000}
+    assert all(s.name == "minicity.BenchSample" and s.encoding == "jsonschema" for s, _, _ in bench)
+    assert all(c.message_encoding == "json" for _, c, _ in bench)
+    for s, _, m in bench[:50]:
+        doc = json.loads(m.data)
+        assert m.publish_time == doc["header"]["stamp_ns"] and m.sequence == doc["header"]["seq"]
+        assert m.log_time >= m.publish_time
+        schema = json.loads(s.data)
+        assert schema["title"] == "minicity.BenchSample" and schema["type"] == "object"
+    stamps = sorted(m.publish_time for _, _, m in bench)
+    rate = len(stamps) / ((stamps[-1] - stamps[0]) / 1e9)
+    assert rate >= 10_000, f"the test's publishers sent only {rate:.0f} msg/s"
+    alive_topics = {c.topic for s, c, _ in messages if s and s.name == "minicity.LivelinessChange"}
+    assert any(t.endswith("/alive/probe/pub0") for t in alive_topics)
+    assert link_env.prefix + "/" + ALIVE.pattern.format(kind="recorder", id="rec") in alive_topics
+
+
+def test_kill_9_leaves_a_file_readable_up_to_its_last_chunk(link_env, tmp_path):
+    path = tmp_path / "killed.mcap"
+    rec = start_recorder(link_env, path)
+    pub = link_env.spawn("pub", "probe", "pub", "--count", "2000", "--rate", "2000")
+    assert link_env.group.wait(pub, 30) == 0
+    time.sleep(1.2)  # more than the recorder's flush interval (0.5 s)
+    os.kill(rec.pid, signal.SIGKILL)
+    link_env.group.wait(rec, 10)
+    channels: dict[int, str] = {}
+    bench = []
+    with open(path, "rb") as f:  # no footer, no summary: read the records as a stream
+        try:
+            for record in StreamReader(f, skip_magic=False).records:
+                if isinstance(record, Channel):
+                    channels[record.id] = record.topic
+                elif isinstance(record, Message) and "/bench/" in channels[record.channel_id]:
+                    bench.append(record)
+        except EndOfFile:
+            pass  # where the killed writer stopped
+    assert len(bench) == 2000
+    seqs = sorted(json.loads(m.data)["header"]["seq"] for m in bench)
+    assert seqs == list(range(2000))
+
+
+def test_replay_republishes_with_original_timing(link_env, tmp_path):
+    path = tmp_path / "replay.mcap"
+    rec = start_recorder(link_env, path)
+    pub = link_env.spawn("pub", "probe", "pub", "--count", "400", "--rate", "200")
+    assert link_env.group.wait(pub, 30) == 0
+    time.sleep(0.3)
+    rec.popen.send_signal(signal.SIGTERM)
+    assert link_env.group.wait(rec, 30) == 0
+    other = link_env.prefix + "x"
+    sub = link_env.spawn(
+        "sub", "probe", "sub", "--prefix", other, "--expect", "400", "--duration", "20", "--samples"
+    )
+    wait_output(sub, "ready")
+    t0 = time.monotonic()
+    replay = link_env.spawn("replay", "replay", str(path), "--rate", "2", "--to-prefix", other)
+    assert link_env.group.wait(replay, 30) == 0, replay.stderr_tail()
+    took = time.monotonic() - t0
+    assert link_env.group.wait(sub, 30) == 0
+    (stream,) = last_json(sub)["streams"].values()
+    assert stream["unique"] == 400 and stream["reordered"] == 0
+    assert 0.8 < took < 6.0  # 2 s of traffic at rate 2 → about 1 s, plus start-up
+    assert 350 < stream["rate_hz"] < 450  # 200 Hz recorded, replayed twice as fast
+
+
+def test_garbage_is_recorded_as_is_and_the_recorder_lives(link_env, tmp_path):
+    path = tmp_path / "garbage.mcap"
+    rec = start_recorder(link_env, path)
+    with Link(link_env.config, "test", "garbage") as link:
+        key = link.keys.key(BENCH, stream="junk")
+        pub = link.session.declare_publisher(key)
+        time.sleep(0.3)
+        for payload in (b"\xff\x00junk", b'{"header": 5}', b"[]"):
+            pub.put(payload)
+        unknown = link.session.declare_publisher(f"{link_env.prefix}/not/in/registry")
+        unknown.put(b"{}")
+        time.sleep(0.3)
+    rec.popen.send_signal(signal.SIGINT)
+    assert link_env.group.wait(rec, 30) == 0, rec.stderr_tail()
+    _, messages = read_all(path)
+    junk = [m.data for _, c, m in messages if c.topic.endswith("/bench/junk")]
+    assert junk == [b"\xff\x00junk", b'{"header": 5}', b"[]"]
+    assert any(c.topic.endswith("/not/in/registry") and s is None for s, c, _ in messages)
