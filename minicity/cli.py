@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+from collections.abc import Callable
 from typing import NoReturn
 
 from minicity.errors import InputError
@@ -38,11 +39,16 @@ class OneLineParser(argparse.ArgumentParser):
 
 
 def add_commands(
-    parser: argparse.ArgumentParser, table: dict[str, tuple[str, str]], argv: list[str], dest: str
+    parser: argparse.ArgumentParser,
+    table: dict[str, tuple[str, str]],
+    argv: list[str],
+    dest: str,
+    each: Callable[[argparse.ArgumentParser], None] | None = None,
 ) -> None:
     """Add one subparser per table entry; import and configure only the one argv names.
 
-    A module with its own `COMMANDS` table (e.g. `minicity.bench`) nests another level.
+    A module with its own `COMMANDS` table (e.g. `minicity.bench`) nests another level; its
+    `configure_each(parser)`, if any, adds the options every command of that table shares.
     """
     sub = parser.add_subparsers(dest=dest, metavar=dest.upper(), parser_class=OneLineParser)
     sub.required = True
@@ -50,11 +56,16 @@ def add_commands(
     chosen = argv[positional[0]] if positional else None
     for name, (module_name, help_text) in table.items():
         p = sub.add_parser(name, help=help_text, description=help_text)
+        if each is not None:
+            each(p)
         if name != chosen:
             continue
         module = importlib.import_module(module_name)
         if hasattr(module, "COMMANDS"):
-            add_commands(p, module.COMMANDS, argv[positional[0] + 1 :], dest=f"{dest}_{name}")
+            add_commands(
+                p, module.COMMANDS, argv[positional[0] + 1 :], f"{dest}_{name}",
+                getattr(module, "configure_each", None),
+            )
         else:
             module.configure(p)
             p.set_defaults(_run=module.run)

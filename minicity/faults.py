@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import random
 import threading
+import time
 import zlib
 from collections.abc import Sequence
 
@@ -92,6 +93,7 @@ class FaultEngine:
     def __init__(self, node: str, rules: Sequence[FaultRule] = (), epoch_ns: int = 0) -> None:
         self.node = node
         self.version = -1
+        self.installed_ns = 0
         self.ruleset: FaultRuleSet | None = None
         self.counters: dict[str, RuleCounters] = {}
         self._lock = threading.Lock()
@@ -108,6 +110,7 @@ class FaultEngine:
             if ruleset.version <= self.version:
                 return False
             self.version = ruleset.version
+            self.installed_ns = time.time_ns()
             self.ruleset = ruleset
             self._install(ruleset.rules, ruleset.epoch_ns)
             return True

@@ -119,28 +119,30 @@ def _publish(
     current = max((r.rules for r in reports if r.rules), key=lambda s: s.version, default=None)
     version = max([r.rules_version for r in reports] + [0]) + 1
     epoch = current.epoch_ns if current else time.time_ns()
-    pub = link.publisher(FAULT_RULES)
-    ruleset = FaultRuleSet(pub.header(), version=version, epoch_ns=epoch, rules=rules)
     if not reports:
         print(
             "no minicity process is running on this link: nothing to apply the rules",
             file=sys.stderr,
         )
         return 1
+    pub = link.publisher(FAULT_RULES)
     pub.wait_matched(timeout_s)
+    ruleset = FaultRuleSet(pub.header(), version=version, epoch_ns=epoch, rules=rules)
     t0 = time.monotonic()
     pub.put(ruleset)
     pending = {r.node for r in reports}
+    latest_ns = ruleset.header.stamp_ns
     while pending and time.monotonic() - t0 < timeout_s:
         time.sleep(0.01)
         for r in link.request(LINK_REPORT, LinkQuery(), timeout_s=timeout_s):
-            if r.rules_version >= version:
+            if r.rules_version >= version and r.node in pending:
                 pending.discard(r.node)
-    took = (time.monotonic() - t0) * 1e3
+                latest_ns = max(latest_ns, r.rules_installed_ns)
+    took = (latest_ns - ruleset.header.stamp_ns) / 1e6
     n = len(reports)
     print(
         f"rule set v{version} ({len(rules)} rules) applied by {n - len(pending)}/{n} "
-        f"processes in {took:.0f} ms"
+        f"processes in {took:.1f} ms"
     )
     for node in sorted(pending):
         print(f"  not confirmed: {node}", file=sys.stderr)

@@ -217,26 +217,24 @@ class Closable:
             self._declared = None
 
 
-RawCallback = Callable[[str, bytes, int], None]
-
-
 class RawSubscription:
-    """Receives bytes as they are on the wire, without decoding or faults (the recorder)."""
+    """Bytes as they are on the wire, without decoding or faults, pulled by one consumer thread
+    (the recorder). Zenoh queues samples in a bounded FIFO without taking the GIL, and when the
+    FIFO is full it holds the sender back instead of dropping: a log loses nothing.
+    """
 
-    def __init__(self, link: Link, expr: str, callback: RawCallback) -> None:
+    def __init__(self, link: Link, expr: str, capacity: int = 1 << 17) -> None:
         self.stats = SubscriptionStats(key=expr)
-        self._link = link
-        self._callback = callback
-        self._sub = link.session.declare_subscriber(expr, self._on_sample)
+        self._sub = link.session.declare_subscriber(expr, zenoh.handlers.FifoChannel(capacity))
 
-    def _on_sample(self, sample: zenoh.Sample) -> None:
+    def poll(self) -> tuple[str, bytes, int] | None:
+        """The next (key, payload, receive time in Unix ns), or None if nothing is waiting."""
+        sample = self._sub.try_recv()
+        if sample is None:
+            return None
         self.stats.received += 1
-        try:
-            self._callback(str(sample.key_expr), sample.payload.to_bytes(), time.time_ns())
-            self.stats.delivered += 1
-        except Exception:
-            self.stats.handler_errors += 1
-            log.exception("raw handler for %s failed", sample.key_expr)
+        self.stats.delivered += 1
+        return str(sample.key_expr), sample.payload.to_bytes(), time.time_ns()
 
     def close(self) -> None:
         try:
@@ -337,8 +335,8 @@ class Link:
         self._closeables.append(sub)
         return sub
 
-    def subscribe_raw(self, expr: str, callback: RawCallback) -> RawSubscription:
-        sub = RawSubscription(self, expr, callback)
+    def subscribe_raw(self, expr: str) -> RawSubscription:
+        sub = RawSubscription(self, expr)
         self._subscriptions.append(sub)
         self._closeables.append(sub)
         return sub
@@ -477,6 +475,7 @@ class Link:
             node=self.node,
             pid=os.getpid(),
             rules_version=self.faults.version,
+            rules_installed_ns=self.faults.installed_ns,
             rules=self.faults.ruleset,
             counters=list(self.faults.counters.values()),
             subscriptions=[s.stats for s in self._subscriptions],

@@ -132,6 +132,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
         metavar="UNIX_S",
         help="pub: start sending at this time (several publishers at once)",
     )
+    parser.add_argument("--linger", type=float, default=0.3, metavar="S",
+                        help="pub: stay S seconds after the last message so queued ones leave")
     parser.add_argument("--duration", type=float, default=0.0, help="sub: stop after S s")
     parser.add_argument("--expect", type=int, default=0, help="sub: stop after N messages")
     parser.add_argument("--samples", action="store_true", help="sub: include every latency")
@@ -154,7 +156,9 @@ def run(args: argparse.Namespace) -> int:
                 stop=stop,
                 start_at=args.start_at,
             )
-            time.sleep(0.2)  # let the last messages leave before the session closes
+            # Zenoh may still hold messages back (a slow receiver pushes back on a reliable
+            # stream); closing the session would discard them.
+            time.sleep(args.linger)
             print(json.dumps({"sent": sent, "node": link.node}), flush=True)
             return 0
         streams: dict[str, StreamStats] = {}

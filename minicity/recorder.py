@@ -1,10 +1,11 @@
 """`minicity record OUT.mcap`: every key under the prefix, and every liveliness change, to MCAP.
 
 One channel per key with the message type's JSON Schema (Foxglove reads it natively); payloads
-are stored as they came off the wire. log_time is the receive time, publish_time the sender's
-creation time from the message header, sequence its sequence number. Zenoh's threads only queue
-samples; one writer thread owns the MCAP writer (it is not thread-safe) and closes a zstd chunk
-at least every `flush_s`, so after a `kill -9` the file is readable up to its last chunk.
+are stored as they came off the wire. log_time is the receive time (when the writer takes the
+sample from Zenoh's queue, normally within a millisecond of arrival), publish_time the sender's
+creation time from the message header, sequence its sequence number. One writer thread owns the
+MCAP writer (it is not thread-safe), pulls samples from Zenoh's queue, and closes a zstd chunk at
+least every `flush_s`, so after a `kill -9` the file is readable up to its last chunk.
 """
 
 from __future__ import annotations
@@ -34,7 +35,6 @@ from schemas.keys import ALIVE, Keys
 log = logging.getLogger("minicity.recorder")
 
 LIVELINESS_SCHEMA = "minicity.LivelinessChange"
-_STOP = object()
 _stamped = msgspec.json.Decoder(Stamped)
 
 
@@ -66,23 +66,18 @@ class Recorder:
         )
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
+        self._closed = False
+        self._stopping = threading.Event()
+        self._raw = link.subscribe_raw(link.keys.everything())
+        self._alive = link.watch_alive(self._on_alive)
         self._thread = threading.Thread(target=self._run, name="mcap-writer", daemon=True)
         self._thread.start()
-        self._closed = False
-        self._sources = [
-            link.subscribe_raw(link.keys.everything(), self._on_sample),
-            link.watch_alive(self._on_alive),
-        ]
 
     def __enter__(self) -> Recorder:
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-
-    # Zenoh threads: queue only.
-    def _on_sample(self, key: str, payload: bytes, recv_ns: int) -> None:
-        self._queue.put((key, payload, recv_ns))
 
     def _on_alive(self, kind: str, id: str, alive: bool) -> None:
         now = time.time_ns()
@@ -92,23 +87,32 @@ class Recorder:
     # The writer thread.
     def _run(self) -> None:
         next_flush = time.monotonic() + self._flush_s
-        get = self._queue.get
-        while True:
-            try:
-                item = get(timeout=max(0.0, next_flush - time.monotonic()))
-            except queue.Empty:
-                item = None
-            if item is _STOP:
-                return
-            if item is not None:
+        poll = self._raw.poll
+        while not self._stopping.is_set():
+            idle = True
+            for _ in range(10_000):  # a burst, then look at the clock and the liveliness queue
+                item = poll()
+                if item is None:
+                    break
+                idle = False
+                self._safe_write(*item)
+            while True:
                 try:
-                    self._write(*item)
-                except Exception:
-                    self.errors += 1
-                    log.exception("could not record a message")
+                    self._safe_write(*self._queue.get_nowait())
+                except queue.Empty:
+                    break
             if time.monotonic() >= next_flush:
                 self._writer.flush()
                 next_flush = time.monotonic() + self._flush_s
+            if idle:
+                time.sleep(0.001)
+
+    def _safe_write(self, key: str | None, payload: Any, recv_ns: int) -> None:
+        try:
+            self._write(key, payload, recv_ns)
+        except Exception:
+            self.errors += 1
+            log.exception("could not record a message on %s", key)
 
     def _write(self, key: str | None, payload: Any, recv_ns: int) -> None:
         if key is None:  # a liveliness change
@@ -156,17 +160,17 @@ class Recorder:
         if self._closed:
             return
         self._closed = True
-        for source in self._sources:
-            source.close()
-        self._queue.put(_STOP)
+        self._stopping.set()
         self._thread.join()
-        while True:  # anything that arrived while stopping
+        self._alive.close()
+        while (item := self._raw.poll()) is not None:
+            self._safe_write(*item)
+        self._raw.close()
+        while True:
             try:
-                item = self._queue.get_nowait()
+                self._safe_write(*self._queue.get_nowait())
             except queue.Empty:
                 break
-            if item is not _STOP:
-                self._write(*item)
         self._writer.finish()
         self._file.close()
 

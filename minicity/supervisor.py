@@ -8,6 +8,7 @@ Each child's stdout and stderr go to files, so a crash can be reported with its 
 from __future__ import annotations
 
 import ctypes
+import json
 import os
 import signal
 import subprocess
@@ -17,6 +18,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 _PR_SET_PDEATHSIG = 1
 
@@ -49,6 +51,23 @@ class Child:
 
     def stdout(self) -> str:
         return self.stdout_path.read_text(errors="replace")
+
+    def wait_output(self, text: str, timeout_s: float = 15.0) -> None:
+        """Wait until `text` appears on the child's stdout (processes print a line when ready)."""
+        deadline = time.monotonic() + timeout_s
+        while text not in self.stdout():
+            if self.returncode() is not None:
+                raise RuntimeError(f"{self.name} exited {self.returncode()}: {self.stderr_tail()}")
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"{self.name} did not print {text!r}: {self.stderr_tail()}")
+            time.sleep(0.02)
+
+    def last_json(self) -> dict[str, Any]:
+        """The last JSON object the child printed on a line of its own."""
+        lines = [ln for ln in self.stdout().splitlines() if ln.startswith("{")]
+        if not lines:
+            raise RuntimeError(f"{self.name} printed no JSON: {self.stderr_tail()}")
+        return dict(json.loads(lines[-1]))
 
     def stderr_tail(self, lines: int = 15) -> str:
         text = self.stderr_path.read_text(errors="replace") if self.stderr_path.exists() else ""

@@ -37,7 +37,7 @@ EXAMPLES = [
     ManualCommand(H, "7", "st1", 0.3, 0.1, True, "manual"),
     EStop(H, True, "collision"),
     FaultRuleSet(H, 3, 5, [FaultRule(key="m/**", burst=GilbertElliott(0.1, 0.5))]),
-    LinkReport(H, "agent/7", 42, 3, None, [RuleCounters("m/**", 10)], []),
+    LinkReport(H, "agent/7", 42, 3, 5, None, [RuleCounters("m/**", 10)], []),
 ]
 
 

@@ -1,11 +1,13 @@
 """`minicity bench NAME`: benchmarks that print one JSON object on stdout.
 
 Speed targets are met here, never in timed tests. Each benchmark module defines
-`configure(parser)` and `run(args) -> int`, and prints its result with `emit`.
+`configure(parser)` and `run(args) -> int`, and prints its result with `emit`; every benchmark
+takes `--json`.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 from typing import Any
@@ -17,6 +19,11 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "faults": ("minicity.bench.faults", "per-message overhead of the fault layer"),
     "planner": ("minicity.bench.planner", "planner compute time against scipy and lab search"),
 }
+
+
+def configure_each(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--json", action="store_true", help="print JSON (the only output; kept "
+                        "so scripts can say what they expect)")
 
 
 def emit(result: dict[str, Any]) -> None:

@@ -1,0 +1,77 @@
+"""`minicity bench record --json`: can the recorder keep up, and does it lose anything?
+
+Publisher processes start together and send BenchSamples at a combined target rate to one
+recorder process; afterwards the MCAP file is read back and counted. `rate_msgs_per_s` is the
+rate actually sustained (recorded messages over the span of their creation times).
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import tempfile
+import time
+from pathlib import Path
+
+import psutil
+from mcap.reader import make_reader
+
+from minicity.bench import emit
+from minicity.link import Link
+from minicity.localnet import LocalNet
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--publishers", type=int, default=4)
+    parser.add_argument("--rate", type=float, default=55_000.0, help="combined target msg/s")
+    parser.add_argument("--seconds", type=float, default=5.0)
+    parser.add_argument("--size", type=int, default=200, help="payload bytes")
+
+
+def run(args: argparse.Namespace) -> int:
+    per_pub = args.rate / args.publishers
+    count = int(per_pub * args.seconds)
+    with tempfile.TemporaryDirectory(prefix="minicity-bench-") as tmp, LocalNet() as net:
+        path = Path(tmp) / "bench.mcap"
+        rec = net.spawn("recorder", "record", str(path), "--id", "rec", expected_exit=False)
+        with Link(net.client_config, "cli", "bench", follow_faults=False) as link:
+            deadline = time.monotonic() + 15
+            while ("recorder", "rec") not in link.alive() and time.monotonic() < deadline:
+                time.sleep(0.05)
+        start = time.time() + 1.5
+        pubs = [
+            net.spawn(f"pub{i}", "probe", "pub", "--stream", f"s{i}", "--count", str(count),
+                      "--rate", str(per_pub), "--size", str(args.size), "--id", f"pub{i}",
+                      "--start-at", f"{start:.3f}", "--linger", "5")
+            for i in range(args.publishers)
+        ]
+        rec_proc = psutil.Process(rec.pid)
+        cpu0 = rec_proc.cpu_times()
+        published = 0
+        for p in pubs:
+            net.group.wait(p, args.seconds * 10 + 60)
+            published += int(p.last_json()["sent"])
+        cpu1 = rec_proc.cpu_times()
+        time.sleep(0.5)
+        rec.popen.send_signal(signal.SIGINT)
+        net.group.wait(rec, 60)
+        stamps = []
+        with open(path, "rb") as f:
+            for _, channel, message in make_reader(f).iter_messages():
+                if "/bench/" in channel.topic:
+                    stamps.append(message.publish_time)
+        size_bytes = path.stat().st_size
+    stamps.sort()
+    span = (stamps[-1] - stamps[0]) / 1e9 if len(stamps) > 1 else float("nan")
+    busy = (cpu1.user + cpu1.system) - (cpu0.user + cpu0.system)
+    emit({
+        "bench": "record",
+        "publishers": args.publishers,
+        "target_msgs_per_s": args.rate,
+        "published": published,
+        "recorded": len(stamps),
+        "rate_msgs_per_s": round(len(stamps) / span, 1),
+        "recorder_cpu_pct": round(100 * busy / span, 1),
+        "bytes_per_message": round(size_bytes / max(1, len(stamps)), 1),
+    })
+    return 0

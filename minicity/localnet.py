@@ -1,0 +1,72 @@
+"""A private Zenoh network on loopback: a router on a free port and a prefix of its own.
+
+Benchmarks, the demo and the tests run their processes in one, so that nothing they send
+leaves the machine or reaches another experiment on the same machine.
+"""
+
+from __future__ import annotations
+
+import socket
+import time
+import uuid
+from pathlib import Path
+
+import msgspec
+
+from minicity.config import LinkConfig, link_env
+from minicity.errors import LinkError
+from minicity.link import Link
+from minicity.supervisor import Child, ProcessGroup, minicity_argv
+
+
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that nothing listens on right now."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+class LocalNet:
+    """A router process plus the config and environment that join its network.
+
+    A context manager: entering starts the router and waits until it is alive; leaving stops
+    every process spawned through it.
+    """
+
+    def __init__(self, log_dir: str | Path | None = None, prefix: str | None = None) -> None:
+        self.endpoint = f"tcp/127.0.0.1:{free_port()}"
+        self.prefix = prefix or f"t{uuid.uuid4().hex[:10]}"
+        self.config = LinkConfig(connect=[self.endpoint], prefix=self.prefix)
+        self.env = link_env(self.config)
+        self.group = ProcessGroup(log_dir, env=self.env)
+        self.router: Child | None = None
+
+    @property
+    def client_config(self) -> LinkConfig:
+        """For short-lived tools: a client of the router sees everyone at once."""
+        return msgspec.structs.replace(self.config, mode="client", listen=[])
+
+    def __enter__(self) -> LocalNet:
+        self.router = self.spawn("router", "router", "--listen", self.endpoint,
+                                 expected_exit=False)
+        deadline = time.monotonic() + 15.0
+        while time.monotonic() < deadline:
+            if self.router.returncode() is not None:
+                self.group.stop()
+                raise LinkError(f"router exited: {self.router.stderr_tail()}")
+            try:
+                with Link(self.client_config, "cli", "localnet", follow_faults=False) as link:
+                    if ("router", f"router{self.router.pid}") in link.alive(timeout_s=0.5):
+                        return self
+            except LinkError:
+                pass  # not listening yet
+            time.sleep(0.05)
+        self.group.stop()
+        raise LinkError("router did not come up in 15 s")
+
+    def __exit__(self, *exc: object) -> None:
+        self.group.__exit__(*exc)
+
+    def spawn(self, name: str, *args: str, expected_exit: bool = True) -> Child:
+        """Start `minicity ARGS…` on this network."""
+        return self.group.spawn(name, minicity_argv(*args), expected_exit=expected_exit)
