@@ -1,0 +1,186 @@
+"""The paper's uncoordinated baselines (ALGORITHM.md §6): yield signs and a four-way stop.
+
+Each is a steppable controller the experiment runner can pick for a zone instead of a
+coordinator: `step(cars)` takes every car near the zone as plain state and returns an
+acceleration per car. Cars drive IDM behind their real leader; a car that must wait also
+sees a virtual stopped leader at its line, so it stops with its front on the line.
+
+- Yield sign: a car on a `yield` path may pass its line only while the merging zone is empty
+  and no priority car is within NEAR_PRIORITY (along its own path) of its merging-zone entry;
+  re-decided every step until the car is past the line.
+- Four-way stop: one FIFO queue for the whole zone. A car joins when it enters the segment
+  leading to its stop line (`queue_joins`); it must stop completely at the line; the head is
+  released when it has stopped and the merging zone is empty. A released car counts as
+  occupying the merging zone until it has left it, so two are never released together.
+Pure: no I/O, no clock.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+from mainframe.idm import TESTBED, IdmParams, acceleration
+from mainframe.roadmap import RoadMap
+from mainframe.zone import Zone, ZonePath
+
+NEAR_PRIORITY = 0.4  # [m] a priority car this close to its merging zone blocks a yield (10 m)
+STOPPED = 0.01  # [m/s] a complete stop
+AT_LINE = 0.05  # [m] a car stopped this close before its line has stopped at it
+PAST_LINE = 0.02  # [m] a car whose front is this far beyond its line has passed it
+
+
+@dataclass(frozen=True, slots=True)
+class ZoneCar:
+    """One car as a baseline controller sees it; s is zone-local (negative before entry)."""
+
+    id: str
+    path: str
+    s: float  # [m] front bumper, from this path's zone entry
+    v: float  # [m/s]
+    gap: float = float("inf")  # [m] net gap to the car ahead in its lane (inf: none)
+    v_lead: float = 0.0  # [m/s] speed of that car
+    length: float = 0.1  # [m]
+
+
+def in_merging_zone(car: ZoneCar, zp: ZonePath) -> bool:
+    """Whether any part of the car is inside its path's merging zone."""
+    a, b = zp.merging_zone
+    return b > a and car.s > a and car.s - car.length < b
+
+
+def _follow(car: ZoneCar, idm: IdmParams) -> float:
+    return acceleration(car.v, car.gap, car.v_lead, idm)
+
+
+def _hold(car: ZoneCar, line: float, idm: IdmParams) -> float:
+    """Follow the real leader and a stopped one whose rear is s0 beyond the line."""
+    return min(_follow(car, idm), acceleration(car.v, line + idm.s0 - car.s, 0.0, idm))
+
+
+def _check(zone: Zone, cars: Sequence[ZoneCar]) -> None:
+    for c in cars:
+        if c.path not in zone.paths:
+            raise ValueError(f"car {c.id} is on path {c.path}, which is not in zone {zone.id}")
+
+
+def _held(car: ZoneCar, zp: ZonePath) -> bool:
+    """A car at or before its own line on a signed path: waiting there, not crossing."""
+    return zp.sign != "none" and zp.stop_line is not None and car.s <= zp.stop_line + PAST_LINE
+
+
+class YieldSign:
+    """Yield lines on the zone's `yield` paths; priority paths just drive.
+
+    Only cars on paths that conflict with the yielding car's path (in this zone) can keep it
+    waiting; a car waiting at its own line never counts as inside the merging zone, so two
+    yield lines cannot block each other for ever.
+    """
+
+    def __init__(self, zone: Zone, idm: IdmParams = TESTBED,
+                 near: float = NEAR_PRIORITY) -> None:
+        self.zone, self.idm, self.near = zone, idm, near
+        self.rivals = {p: {c.path_j for c in zone.conflicts_of(p)} for p in zone.paths}
+
+    def may_go(self, car: ZoneCar, cars: Sequence[ZoneCar]) -> bool:
+        """The merging zone is empty and no priority car is about to enter it."""
+        for other in cars:
+            if other.id == car.id or other.path not in self.rivals[car.path]:
+                continue
+            zp = self.zone.paths[other.path]
+            if in_merging_zone(other, zp) and not _held(other, zp):
+                return False
+            if zp.priority and zp.merging_zone[0] - self.near <= other.s <= zp.merging_zone[0]:
+                return False
+        return True
+
+    def step(self, cars: Sequence[ZoneCar]) -> dict[str, float]:
+        _check(self.zone, cars)
+        out: dict[str, float] = {}
+        for car in cars:
+            zp = self.zone.paths[car.path]
+            if zp.sign == "yield" and zp.stop_line is not None and _held(car, zp) \
+                    and not self.may_go(car, cars):
+                out[car.id] = _hold(car, zp.stop_line, self.idm)
+            else:
+                out[car.id] = _follow(car, self.idm)
+        return out
+
+
+@dataclass(slots=True)
+class FourWayState:
+    queue: list[str] = field(default_factory=list)  # waiting cars, first come first
+    stopped: set[str] = field(default_factory=set)  # queued cars that stopped at their line
+    released: set[str] = field(default_factory=set)  # let through, not yet out of the zone
+    order: list[str] = field(default_factory=list)  # every release so far, in order
+
+
+class FourWayStop:
+    """All-way stop with one global first-in-first-out queue."""
+
+    def __init__(self, zone: Zone, idm: IdmParams = TESTBED,
+                 join: Mapping[str, float] | None = None) -> None:
+        self.zone, self.idm = zone, idm
+        self.join = dict(join) if join is not None else {p: 0.0 for p in zone.paths}
+        self.state = FourWayState()
+
+    def step(self, cars: Sequence[ZoneCar]) -> dict[str, float]:
+        _check(self.zone, cars)
+        st = self.state
+        zps = [self.zone.paths[c.path] for c in cars]
+        here = {c.id for c in cars}
+        st.queue = [c for c in st.queue if c in here]
+        st.stopped &= here
+        st.released = {c.id for c, zp in zip(cars, zps, strict=True)
+                       if c.id in st.released and c.s - c.length <= zp.merging_zone[1]}
+        joining: list[tuple[float, str]] = []
+        for c, zp in zip(cars, zps, strict=True):
+            line = zp.stop_line
+            if zp.sign != "stop" or line is None:
+                continue
+            if c.id in st.queue:
+                if c.v <= STOPPED and line - AT_LINE <= c.s <= line + PAST_LINE:
+                    st.stopped.add(c.id)
+            elif c.id not in st.released and self.join.get(c.path, 0.0) <= c.s <= line + PAST_LINE:
+                joining.append((line - c.s, c.id))
+        st.queue += [cid for _, cid in sorted(joining)]
+        # queued cars wait at their lines: even one that overshot a little is not crossing
+        busy = bool(st.released) or any(in_merging_zone(c, zp) and c.id not in st.queue
+                                        for c, zp in zip(cars, zps, strict=True))
+        if st.queue and st.queue[0] in st.stopped and not busy:
+            head = st.queue.pop(0)
+            st.stopped.discard(head)
+            st.released.add(head)
+            st.order.append(head)
+        out: dict[str, float] = {}
+        for c, zp in zip(cars, zps, strict=True):
+            if c.id in st.queue and zp.stop_line is not None:
+                out[c.id] = _hold(c, zp.stop_line, self.idm)
+            else:
+                out[c.id] = _follow(c, self.idm)
+        return out
+
+
+Baseline = YieldSign | FourWayStop
+
+
+def queue_joins(roadmap: RoadMap, zone: Zone) -> dict[str, float]:
+    """Zone-local s where each stop path's car joins the queue: the start of the segment that
+    holds its stop line, or the zone entry if that segment begins before the zone."""
+    out: dict[str, float] = {}
+    for pid, zp in zone.paths.items():
+        if zp.sign != "stop" or zp.stop_line is None:
+            continue
+        p = roadmap.paths[pid]
+        line = zp.entry_s + zp.stop_line
+        k = p.index(line - 1e-9)
+        into = p.wrap(line) - p.starts[k]
+        out[pid] = max(0.0, zp.stop_line - into)
+    return out
+
+
+def baseline_for(roadmap: RoadMap, zone: Zone, idm: IdmParams = TESTBED) -> Baseline:
+    """The map's baseline for a zone: a four-way stop if any path has a stop sign, else yield."""
+    if any(zp.sign == "stop" for zp in zone.paths.values()):
+        return FourWayStop(zone, idm, queue_joins(roadmap, zone))
+    return YieldSign(zone, idm)
