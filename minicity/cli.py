@@ -25,8 +25,11 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "alive": ("minicity.alive_cli", "list the processes alive on the link"),
     "probe": ("minicity.probe", "send or receive test traffic and report link quality"),
     "bench": ("minicity.bench", "benchmarks that print JSON"),
+    "emulator": ("vehicle_agent.emulator_cli", "one virtual car's hardware: motor, servo, body"),
+    "agent": ("vehicle_agent.agent_cli", "a car's onboard agent: tracking, watchdogs, CAN"),
     "plan": ("mainframe.plan_cli", "plan minimal exit times for requests in a JSONL file"),
     "map": ("mainframe.map_cli", "inspect and draw road maps"),
+    "mocap": ("mocap_bridge.cli", "motion-capture bridge: emulated, real (motioncapture) or mixed"),
 }
 
 

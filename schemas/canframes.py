@@ -1,0 +1,116 @@
+"""CAN frames of a car: the VESC motor controller's commands and status, the steering servo's.
+
+Every frame is encoded and decoded through cantools and `vesc.dbc`, nowhere by hand. VESC frames
+carry the controller id in the low byte of their 29-bit id (`EID = command << 8 | id`); the DBC
+defines them for id 0, and this module adds or strips the id.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import can
+import cantools
+from cantools.database.can import Database
+from cantools.database.can import Message as DbcMessage
+
+DBC_PATH = Path(__file__).with_name("vesc.dbc")
+VESC_BROADCAST = 255  # a VESC accepts its own id or this one
+
+# VESC command numbers (comm_can.c), for frames whose name starts with VESC_.
+SET_DUTY, SET_CURRENT, SET_CURRENT_BRAKE, SET_RPM = 0, 1, 2, 3
+STATUS, STATUS_4, PING, PONG, STATUS_5 = 9, 16, 17, 18, 27
+SERVO_CMD_ID, SERVO_STATUS_ID = 0x300, 0x301
+
+
+class FrameError(ValueError):
+    """A frame that is not one of ours, or whose data does not decode."""
+
+
+@dataclass(frozen=True, slots=True)
+class Frame:
+    """A decoded frame: its DBC name, the VESC id it is for or from (None for the servo)."""
+
+    name: str
+    node: int | None
+    signals: dict[str, float]
+
+
+@functools.cache
+def database() -> Database:
+    db = cantools.database.load_file(str(DBC_PATH))
+    assert isinstance(db, Database)
+    return db
+
+
+@functools.cache
+def _tables() -> tuple[dict[int, DbcMessage], dict[int, DbcMessage]]:
+    """(VESC messages by command number, servo messages by 11-bit id)."""
+    vesc, std = {}, {}
+    for m in database().messages:
+        if m.is_extended_frame:
+            vesc[m.frame_id >> 8] = m
+        else:
+            std[m.frame_id] = m
+    return vesc, std
+
+
+def _check_node(node: int) -> int:
+    if not 0 <= node <= 255:
+        raise ValueError(f"VESC id {node} is not in 0..255")
+    return node
+
+
+def vesc_frame(name: str, node: int, **signals: float) -> can.Message:
+    """A VESC frame (e.g. `vesc_frame("VESC_SET_CURRENT", 23, Current=51.0)`) for controller
+    `node`."""
+    m = database().get_message_by_name(name)
+    return can.Message(
+        arbitration_id=m.frame_id | _check_node(node),
+        is_extended_id=True,
+        data=m.encode(signals, scaling=True, strict=True),
+    )
+
+
+def _servo_checksum(data: bytes) -> int:
+    return sum(data[:3]) & 0xFF
+
+
+def servo_frame(name: str, **signals: float) -> can.Message:
+    """A servo frame (SERVO_CMD or SERVO_STATUS); its checksum is filled in here."""
+    m = database().get_message_by_name(name)
+    values: dict[str, Any] = {**signals, "Checksum": 0}
+    first = m.encode(values, scaling=True, strict=True)
+    values["Checksum"] = _servo_checksum(first)
+    return can.Message(arbitration_id=m.frame_id, is_extended_id=False, data=m.encode(values))
+
+
+def decode(msg: can.Message) -> Frame:
+    """Decode one of our frames; FrameError for anything else (unknown id, bad length or
+    checksum), so a garbage frame is a counted rejection, never an exception elsewhere."""
+    vesc, std = _tables()
+    if msg.is_error_frame or msg.is_remote_frame:
+        raise FrameError("error or remote frame")
+    if msg.is_extended_id:
+        m = vesc.get(msg.arbitration_id >> 8)
+        node: int | None = msg.arbitration_id & 0xFF
+        if m is None or msg.arbitration_id >> 16:
+            raise FrameError(f"unknown extended id {msg.arbitration_id:#x}")
+    else:
+        m = std.get(msg.arbitration_id)
+        node = None
+        if m is None:
+            raise FrameError(f"unknown id {msg.arbitration_id:#x}")
+    data = bytes(msg.data)
+    if len(data) != m.length:
+        raise FrameError(f"{m.name}: {len(data)} data bytes, expected {m.length}")
+    try:
+        signals = m.decode(data, decode_choices=False, scaling=True)
+    except Exception as exc:  # cantools raises several kinds
+        raise FrameError(f"{m.name}: {exc}") from None
+    if node is None and signals.get("Checksum") != _servo_checksum(data):
+        raise FrameError(f"{m.name}: bad checksum")
+    return Frame(m.name, node, {k: float(v) for k, v in signals.items()})

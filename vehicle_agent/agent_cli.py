@@ -1,0 +1,209 @@
+"""`minicity agent --car 7 --map MAP`: the car's onboard software as its own process.
+
+The shell around `onboard.AgentCore`: Zenoh brings the car's mocap pose, its reference, manual
+commands and e-stop; the CAN bus brings the motor controller's status. The control step runs
+once per control period (50 Hz by default), triggered by a fresh pose so that a pose turns into
+a motor command within about a millisecond, or when no pose came for 1.5 periods (the
+watchdogs still act). An e-stop brakes at once, outside the loop. Status goes
+out at 10 Hz; at exit the agent prints its timing as JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import statistics
+import threading
+import time
+from collections import deque
+
+import can
+
+from mainframe.mapfile import load_map
+from minicity.config import add_link_args, link_config
+from minicity.errors import InputError
+from minicity.link import Link, Publisher
+from minicity.probe import percentile
+from minicity.shell import setup_logging, stop_event
+from schemas import canframes as cf
+from schemas.keys import ESTOP, MANUAL, MOCAP, REFERENCE, STATUS
+from schemas.vehicle import EStop, ManualCommand, MocapPose, Reference, VehicleStatus
+from vehicle_agent.bus import open_car_bus
+from vehicle_agent.onboard import AgentCore, AgentParams, DriveCommand
+
+log = logging.getLogger("minicity.agent")
+STATUS_PERIOD_NS = 100_000_000  # 10 Hz
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--car", required=True, help="car id (e.g. 7)")
+    parser.add_argument("--map", required=True, help="map name or file")
+    parser.add_argument("--body", help="mocap body name (default car<id>)")
+    parser.add_argument("--rate", type=float, default=50.0, help="control rate [Hz], 50–100")
+    parser.add_argument("--vesc-id", type=int, default=1)
+    parser.add_argument("--station", help="the driver station allowed to drive this car")
+    parser.add_argument("--can-interface", help="python-can interface (default: emulated bus)")
+    parser.add_argument("--can-channel", help="python-can channel (default car<id>)")
+    add_link_args(parser)
+
+
+class AgentShell:
+    """Wires the core to Zenoh and CAN; owns the control loop's timing."""
+
+    def __init__(self, core: AgentCore, link: Link, bus: can.BusABC, vesc_id: int,
+                 rate_hz: float) -> None:
+        self.core = core
+        self.link = link
+        self.bus = bus
+        self.vesc_id = vesc_id
+        self.period_ns = int(1e9 / rate_hz)
+        self.lock = threading.Lock()
+        self.pose_event = threading.Event()
+        self.status: Publisher[VehicleStatus] = link.publisher(STATUS, car=core.car_id)
+        self.can_tx = 0
+        self.can_rx = 0
+        self.can_errors = 0
+        self.bad_frames = 0
+        self.steps = 0
+        self.on_time = 0
+        self.e2e_ms: deque[float] = deque(maxlen=200_000)
+        self._pose_consumed_ns = 0
+        self._servo_counter = 0
+        self._next_status_ns = 0
+
+    # Zenoh callbacks
+    def on_pose(self, pose: MocapPose) -> None:
+        with self.lock:
+            self.core.on_pose(pose)
+        self.pose_event.set()
+
+    def on_reference(self, ref: Reference) -> None:
+        with self.lock:
+            self.core.on_reference(ref)
+
+    def on_manual(self, cmd: ManualCommand) -> None:
+        with self.lock:
+            if not self.core.on_manual(cmd, time.time_ns()):
+                self.link.ratelog.warning("manual", "refused manual command from station %s",
+                                          cmd.station)
+
+    def on_estop(self, msg: EStop) -> None:
+        with self.lock:
+            self.core.on_estop(msg.engaged, msg.reason)
+            if msg.engaged:  # brake now, not at the next control period
+                self._send(self.core.step(time.time_ns()))
+
+    # CAN (python-can's notifier thread)
+    def on_frame(self, msg: can.Message) -> None:
+        self.can_rx += 1
+        try:
+            frame = cf.decode(msg)
+        except cf.FrameError:
+            self.bad_frames += 1
+            return
+        if frame.name == "VESC_STATUS" and frame.node == self.vesc_id:
+            with self.lock:
+                self.core.on_status(frame.signals["ERPM"], time.time_ns())
+
+    def on_can_error(self, exc: Exception) -> None:
+        self.can_errors += 1
+        log.warning("CAN bus error: %s", exc)
+
+    # the control loop
+    def _send(self, cmd: DriveCommand) -> None:
+        if cmd.kind == "rpm":
+            motor = cf.vesc_frame("VESC_SET_RPM", self.vesc_id, ERPM=round(cmd.value))
+        else:
+            motor = cf.vesc_frame("VESC_SET_CURRENT_BRAKE", self.vesc_id, Current=cmd.value)
+        self._servo_counter = (self._servo_counter + 1) % 16
+        servo = cf.servo_frame("SERVO_CMD", Angle=round(math.degrees(cmd.steer), 2),
+                               Enable=int(cmd.servo_enable), Counter=self._servo_counter)
+        try:
+            self.bus.send(motor)
+            self.bus.send(servo)
+            self.can_tx += 2
+        except can.CanError as exc:
+            self.on_can_error(exc)
+
+    def run(self, stop: threading.Event) -> None:
+        """Step on a fresh pose once at least 3/4 of a period has passed since the last step
+        (at 100 Hz mocap and 50 Hz control: every other pose), or after 1.5 periods without
+        one. A step is on time if it comes at most 1.25 periods after the one before."""
+        period = self.period_ns
+        last = 0
+        while not stop.is_set():
+            now = time.time_ns()
+            deadline = last + period * 3 // 2 if last else now + period
+            self.pose_event.wait(max(0.0, (deadline - now) / 1e9))
+            self.pose_event.clear()
+            now = time.time_ns()
+            with self.lock:
+                pose = self.core.pose
+                fresh = pose is not None and pose.capture_ns > self._pose_consumed_ns
+                if not ((fresh and now - last >= period * 3 // 4) or now >= deadline):
+                    continue
+                cmd = self.core.step(now)
+                if fresh and pose is not None:
+                    self._pose_consumed_ns = pose.capture_ns
+            self._send(cmd)
+            sent = time.time_ns()
+            if fresh and pose is not None:
+                self.e2e_ms.append((sent - pose.capture_ns) / 1e6)
+            self.steps += 1
+            if not last or now - last <= period * 5 // 4:
+                self.on_time += 1
+            last = now
+            if sent >= self._next_status_ns:
+                self._next_status_ns = sent + STATUS_PERIOD_NS
+                self._publish_status()
+
+    def _publish_status(self) -> None:
+        with self.lock:
+            c = self.core
+            t = c.track
+            msg = VehicleStatus(self.status.header(), c.car_id, c.mode, t.path, t.s, t.v,
+                                t.lateral_error, t.longitudinal_error, list(c.faults),
+                                self.can_rx, self.can_tx, self.can_errors + self.bad_frames)
+        self.status.put(msg)
+
+    def summary(self) -> dict[str, float | int]:
+        lat = sorted(self.e2e_ms)
+        return {
+            "steps": self.steps,
+            "deadline_hit": self.on_time / self.steps if self.steps else 0.0,
+            "e2e_p50_ms": percentile(lat, 0.5),
+            "e2e_p99_ms": percentile(lat, 0.99),
+            "e2e_mean_ms": statistics.fmean(lat) if lat else 0.0,
+            "can_tx": self.can_tx,
+            "can_rx": self.can_rx,
+            "bad_frames": self.bad_frames,
+            "rejected_inputs": self.core.rejected,
+        }
+
+
+def run(args: argparse.Namespace) -> int:
+    setup_logging()
+    if not 1.0 <= args.rate <= 200.0:
+        raise InputError("--rate", "", f"must be within 1–200 Hz, got {args.rate}")
+    road = load_map(args.map)
+    core = AgentCore(road, args.car, AgentParams(station=args.station))
+    stop = stop_event()
+    bus = open_car_bus(args.car, args.can_interface, args.can_channel)
+    with bus, Link(link_config(args), "agent", args.car) as link:
+        shell = AgentShell(core, link, bus, args.vesc_id, args.rate)
+        notifier = can.Notifier(bus, [shell.on_frame], timeout=0.1)
+        try:
+            link.subscribe(MOCAP, shell.on_pose, body=args.body or f"car{args.car}")
+            link.subscribe(REFERENCE, shell.on_reference, car=args.car)
+            link.subscribe(MANUAL, shell.on_manual, car=args.car)
+            link.subscribe(ESTOP, shell.on_estop)
+            link.ready()
+            log.info("agent %s: %s on %s, map %s, %.0f Hz", args.car, link.node,
+                     bus.channel_info, road.name, args.rate)
+            shell.run(stop)
+        finally:
+            notifier.stop()
+        print(json.dumps({"agent": args.car, **shell.summary()}), flush=True)
+    return 0

@@ -1,0 +1,69 @@
+"""The car body: a kinematic bicycle with Ackermann steering, with the imperfections of a real
+small car so that tracking is not trivially perfect.
+
+The state is the rear-axle pose. Imperfections: steering takes effect through a first-order
+actuator lag, yaw rate falls off with speed (understeer from tyre slip), and speed and yaw rate
+carry slowly varying disturbances that grow with speed (uneven floor, wheel slip), each an
+Ornstein–Uhlenbeck process. Seeded; pure; integrate it at ≥ 200 Hz.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from dataclasses import dataclass, field
+
+from vehicle_agent.car import LAB_CAR, CarParams
+
+
+@dataclass(frozen=True, slots=True)
+class BodyParams:
+    car: CarParams = LAB_CAR
+    steer_lag_s: float = 0.02  # [s] linkage and tyre lag behind the servo
+    understeer: float = 0.15  # [s²/m²] yaw rate ÷ (1 + k v²)
+    slip: float = 0.01  # mean relative longitudinal wheel slip
+    speed_noise: float = 0.02  # std. of the relative speed disturbance
+    speed_noise_tau: float = 0.5  # [s] its correlation time
+    yaw_noise: float = 0.1  # [rad/s per m/s] std. of the yaw-rate disturbance
+    yaw_noise_tau: float = 0.3  # [s]
+
+
+@dataclass(slots=True)
+class Body:
+    params: BodyParams = field(default_factory=BodyParams)
+    x: float = 0.0  # [m] rear axle
+    y: float = 0.0
+    yaw: float = 0.0  # [rad]
+    v: float = 0.0  # [m/s] ground speed
+    steer: float = 0.0  # [rad] effective wheel angle
+    rng: random.Random = field(default_factory=lambda: random.Random(0))
+    _speed_dist: float = 0.0  # OU states, unit variance
+    _yaw_dist: float = 0.0
+
+    def _ou(self, value: float, tau: float, dt: float) -> float:
+        """One exact step of a unit-variance Ornstein–Uhlenbeck process."""
+        decay = math.exp(-dt / tau)
+        return value * decay + math.sqrt(1.0 - decay * decay) * self.rng.gauss(0.0, 1.0)
+
+    def step(self, dt: float, wheel_speed: float, servo_angle: float) -> None:
+        p = self.params
+        self.steer += (servo_angle - self.steer) * min(1.0, dt / p.steer_lag_s)
+        self._speed_dist = self._ou(self._speed_dist, p.speed_noise_tau, dt)
+        self._yaw_dist = self._ou(self._yaw_dist, p.yaw_noise_tau, dt)
+        v = wheel_speed * (1.0 - p.slip + p.speed_noise * self._speed_dist)
+        yaw_rate = v * math.tan(self.steer) / p.car.wheelbase / (1.0 + p.understeer * v * v)
+        yaw_rate += p.yaw_noise * abs(v) * self._yaw_dist
+        mid = self.yaw + 0.5 * yaw_rate * dt
+        self.x += v * math.cos(mid) * dt
+        self.y += v * math.sin(mid) * dt
+        self.yaw = math.remainder(self.yaw + yaw_rate * dt, math.tau)
+        self.v = v
+
+    def ackermann(self) -> tuple[float, float]:
+        """(left, right) front wheel angles for the virtual centre angle (for display)."""
+        if abs(self.steer) < 1e-9:
+            return 0.0, 0.0
+        c = self.params.car
+        radius = c.wheelbase / math.tan(self.steer)
+        return (math.atan(c.wheelbase / (radius - c.track / 2)),
+                math.atan(c.wheelbase / (radius + c.track / 2)))

@@ -1,0 +1,118 @@
+"""`minicity emulator --car 7`: one virtual car's hardware as its own process.
+
+Motor controller, servo and body physics stepped at `--physics-hz` (≥ 200 Hz) on a steady clock;
+commands come in and status goes out on the car's CAN bus, exactly as with the real parts; the
+body's ground truth is published on `<prefix>/truth/<body>` for the mocap emulator, the safety
+monitor and the recorder. It listens to nothing on Zenoh: it is hardware.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import math
+import random
+import threading
+import time
+
+import can
+
+from mainframe.mapfile import load_map
+from minicity.config import add_link_args, link_config
+from minicity.errors import InputError
+from minicity.link import Link, Publisher
+from minicity.shell import setup_logging, stop_event
+from schemas.keys import TRUTH
+from schemas.vehicle import TruthPose
+from vehicle_agent.body import Body, BodyParams
+from vehicle_agent.bus import open_car_bus
+from vehicle_agent.hardware import HardwareParams, VirtualCar
+from vehicle_agent.motor import Motor
+
+log = logging.getLogger("minicity.emulator")
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--car", required=True, help="car id (e.g. 7)")
+    parser.add_argument("--body", help="mocap body name (default car<id>)")
+    parser.add_argument("--map", help="map name or file, to place the car with --path/--s")
+    parser.add_argument("--path", help="start on this path of the map ...")
+    parser.add_argument("--s", type=float, default=0.0, help="... at this arc length [m]")
+    parser.add_argument("--x", type=float, default=0.0, help="start x [m] (without --path)")
+    parser.add_argument("--y", type=float, default=0.0, help="start y [m]")
+    parser.add_argument("--yaw", type=float, default=0.0, help="start heading [deg]")
+    parser.add_argument("--vesc-id", type=int, default=1)
+    parser.add_argument("--physics-hz", type=float, default=200.0)
+    parser.add_argument("--truth-hz", type=float, default=100.0)
+    parser.add_argument("--status-hz", type=float, default=50.0, help="VESC STATUS rate")
+    parser.add_argument("--status4-hz", type=float, default=50.0)
+    parser.add_argument("--status5-hz", type=float, default=50.0)
+    parser.add_argument("--noise", type=float, default=1.0,
+                        help="scale of the body's speed and yaw disturbances (0: none)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--can-interface", help="python-can interface (default: emulated bus)")
+    parser.add_argument("--can-channel", help="python-can channel (default car<id>)")
+    add_link_args(parser)
+
+
+def start_pose(args: argparse.Namespace) -> tuple[float, float, float]:
+    if args.path:
+        if not args.map:
+            raise InputError("--path", "", "needs --map")
+        road = load_map(args.map)
+        if args.path not in road.paths:
+            raise InputError("--path", "", f"no path {args.path!r} in map {road.name}")
+        pose = road.paths[args.path].pose(args.s)
+        return pose.x, pose.y, pose.heading
+    return args.x, args.y, math.radians(args.yaw)
+
+
+def run(args: argparse.Namespace) -> int:
+    setup_logging()
+    if args.physics_hz < 200:
+        raise InputError("--physics-hz", "", f"must be ≥ 200, got {args.physics_hz}")
+    x, y, yaw = start_pose(args)
+    body_name = args.body or f"car{args.car}"
+    bp = BodyParams()
+    bp = BodyParams(speed_noise=bp.speed_noise * args.noise, yaw_noise=bp.yaw_noise * args.noise)
+    car = VirtualCar(
+        HardwareParams(vesc_id=args.vesc_id, status_hz=args.status_hz,
+                       status4_hz=args.status4_hz, status5_hz=args.status5_hz),
+        motor=Motor(),
+        body=Body(bp, x=x, y=y, yaw=yaw, rng=random.Random(args.seed)),
+    )
+    stop = stop_event()
+    bus = open_car_bus(args.car, args.can_interface, args.can_channel)
+    with bus, Link(link_config(args), "emulator", args.car) as link:
+        truth = link.publisher(TRUTH, body=body_name)
+        link.ready()
+        log.info("car %s hardware on %s, truth on %s", args.car, bus.channel_info, truth.key)
+        _loop(car, bus, truth, body_name, args, stop)
+        log.info("car %s: %d frames taken, %d rejected", args.car, car.received, car.rejected)
+    return 0
+
+
+def _loop(car: VirtualCar, bus: can.BusABC, truth: Publisher[TruthPose], body_name: str,
+          args: argparse.Namespace, stop: threading.Event) -> None:
+    dt = 1.0 / args.physics_hz
+    truth_period = 1.0 / args.truth_hz
+    next_tick = time.monotonic()
+    next_truth = next_tick
+    while not stop.is_set():
+        now = time.monotonic()
+        while (msg := bus.recv(0.0)) is not None:
+            for reply in car.receive(msg, now):
+                bus.send(reply)
+        car.step(dt, now)
+        for frame in car.due_frames(now):
+            bus.send(frame)
+        if now >= next_truth:
+            next_truth += truth_period
+            b = car.body
+            truth.put(TruthPose(truth.header(), body_name, b.x, b.y, b.yaw, v=b.v))
+        next_tick += dt
+        wait = next_tick - time.monotonic()
+        if wait > 0:
+            time.sleep(wait)
+        elif wait < -0.1:  # far behind (machine stalled): skip ahead, do not sprint
+            next_tick = time.monotonic()

@@ -1,0 +1,109 @@
+"""A VESC-driven drivetrain as the firmware and the car make it behave: pure, stepped by time.
+
+Commands (duty, current, brake current, ERPM) hold until replaced or until the firmware's command
+timeout (1 s), after which the controller releases the motor, braking with
+`timeout_brake_current` if that is set (the VESC app setting; 0 = coast). The speed loop (RPM
+and duty modes) is a first-order lag limited by the acceleration the current limit allows;
+current mode produces a torque, hence an acceleration, against rolling drag.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+from vehicle_agent.car import LAB_CAR, CarParams
+
+Mode = Literal["released", "duty", "current", "brake", "rpm"]
+
+
+@dataclass(frozen=True, slots=True)
+class MotorParams:
+    car: CarParams = LAB_CAR
+    tau_s: float = 0.06  # [s] speed-loop lag
+    current_limit: float = 20.0  # [A] motor current limit
+    accel_per_amp: float = 0.075  # [m/s² per A] → 1.5 m/s² at the current limit
+    erpm_limit: float = 30_000.0  # [rpm]
+    drag: float = 0.4  # [1/s] rolling and motor drag while coasting
+    duty_full_speed: float = 1.2  # [m/s] no-load speed at duty 1.0
+    timeout_s: float = 1.0  # [s] command timeout (firmware default)
+    timeout_brake_current: float = 10.0  # [A] braking after a timeout; 0 = coast
+    battery_v: float = 7.4  # [V]
+    internal_ohm: float = 0.05  # [Ω] battery sag
+
+
+@dataclass(slots=True)
+class MotorState:
+    v: float = 0.0  # [m/s] wheel ground speed
+    current: float = 0.0  # [A]
+    tacho: float = 0.0  # commutation steps (6 per electrical revolution)
+    temp_fet: float = 25.0  # [°C]
+    temp_motor: float = 25.0  # [°C]
+
+
+@dataclass(slots=True)
+class Motor:
+    """The drivetrain. `command_*` take the time of reception; `step` advances physics."""
+
+    params: MotorParams = field(default_factory=MotorParams)
+    state: MotorState = field(default_factory=MotorState)
+    mode: Mode = "released"
+    setpoint: float = 0.0
+    last_command: float = -math.inf  # [s] monotonic time of the last command
+    timed_out: bool = False
+
+    def command(self, mode: Mode, value: float, now: float) -> None:
+        self.mode = mode
+        self.setpoint = value
+        self.last_command = now
+        self.timed_out = False
+
+    @property
+    def erpm(self) -> float:
+        return self.params.car.erpm(self.state.v)
+
+    @property
+    def duty(self) -> float:
+        return self.state.v / self.params.duty_full_speed
+
+    @property
+    def input_current(self) -> float:
+        return self.state.current * abs(self.duty)
+
+    @property
+    def voltage(self) -> float:
+        return self.params.battery_v - self.params.internal_ohm * self.input_current
+
+    def step(self, dt: float, now: float) -> None:
+        p, s = self.params, self.state
+        if self.mode != "released" and now - self.last_command > p.timeout_s:
+            self.timed_out = True
+            self.mode, self.setpoint = ("brake", p.timeout_brake_current) if (
+                p.timeout_brake_current > 0) else ("released", 0.0)
+        a_max = p.current_limit * p.accel_per_amp
+        if self.mode in ("rpm", "duty"):
+            erpm = max(-p.erpm_limit, min(p.erpm_limit, self.setpoint)) if self.mode == "rpm" \
+                else None
+            target = p.car.speed(erpm) if erpm is not None else self.setpoint * p.duty_full_speed
+            a = max(-a_max, min(a_max, (target - s.v) / p.tau_s))
+            if dt * abs(a) > abs(target - s.v):  # do not overshoot within one step
+                a = (target - s.v) / dt
+        elif self.mode == "current":
+            current = max(-p.current_limit, min(p.current_limit, self.setpoint))
+            a = current * p.accel_per_amp - p.drag * s.v
+        elif self.mode == "brake":
+            decel = min(abs(self.setpoint), p.current_limit) * p.accel_per_amp + p.drag * abs(s.v)
+            a = -math.copysign(min(decel, abs(s.v) / dt), s.v) if s.v else 0.0
+        else:
+            a = -p.drag * s.v
+        v_new = s.v + a * dt
+        if abs(p.car.erpm(v_new)) > p.erpm_limit:
+            v_new = math.copysign(p.car.speed(p.erpm_limit), v_new)
+            a = (v_new - s.v) / dt
+        s.v = v_new
+        s.current = (a + p.drag * s.v) / p.accel_per_amp if self.mode != "released" else 0.0
+        s.tacho += self.erpm / 60.0 * 6.0 * dt
+        heat = 0.02 * s.current**2
+        s.temp_fet += dt * (heat - (s.temp_fet - 25.0)) / 30.0
+        s.temp_motor += dt * (1.5 * heat - (s.temp_motor - 25.0)) / 60.0

@@ -1,0 +1,229 @@
+"""The onboard agent's decisions: mode, watchdogs, and what to command. Pure: the process shell
+feeds it what arrives (poses, references, manual commands, e-stop, CAN status) with their
+receive times and asks `step(now)` for a drive command.
+
+Watchdogs, checked every step (times in Unix ns, wall clock):
+- pose older than `pose_timeout` (from its capture time) → brake to a stop;
+- reference past its `valid_until` → stop along the path;
+- no motor-controller status for `can_timeout` → fault, brake;
+- e-stop engaged → brake at once (latched until released);
+- manual mode without a fresh command for `manual_timeout`, or the deadman released → brake.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+from mainframe.roadmap import Path, Projection, RoadMap
+from schemas.vehicle import (
+    ManualCommand,
+    MocapPose,
+    Mode,
+    Reference,
+    SpeedRef,
+    StopRef,
+    TrajectoryRef,
+)
+from vehicle_agent import tracking
+from vehicle_agent.car import LAB_CAR, CarParams
+
+MS = 1_000_000  # ns
+
+
+@dataclass(frozen=True, slots=True)
+class AgentParams:
+    car: CarParams = LAB_CAR
+    gains: tracking.Gains = tracking.Gains()
+    pose_timeout_ns: int = 100 * MS
+    can_timeout_ns: int = 200 * MS
+    manual_timeout_ns: int = 200 * MS
+    stop_decel: float = 0.4  # [m/s²] controlled stop along the path
+    brake_current: float = 10.0  # [A] braking to a stop (pose lost, deadman, fault)
+    estop_current: float = 20.0  # [A]
+    manual_max_speed: float = 0.5  # [m/s]
+    manual_max_steer: float = 0.40  # [rad]
+    max_speed: float = 0.8  # [m/s] automation's own cap
+    station: str | None = None  # the driver station allowed to drive this car
+
+
+@dataclass(frozen=True, slots=True)
+class DriveCommand:
+    """What the shell turns into CAN frames: a motor set-point and a steering angle."""
+
+    kind: Literal["rpm", "brake"]
+    value: float  # ERPM, or brake current [A]
+    steer: float  # [rad]
+    servo_enable: bool = True
+
+
+@dataclass(slots=True)
+class Tracking:
+    """Where the car is on its path and how far off its reference."""
+
+    path: str = ""
+    s: float = 0.0
+    v: float = 0.0
+    lateral_error: float = 0.0
+    longitudinal_error: float = 0.0
+
+
+@dataclass(slots=True)
+class AgentCore:
+    map: RoadMap
+    car_id: str
+    params: AgentParams = field(default_factory=AgentParams)
+    pose: MocapPose | None = None
+    reference: Reference | None = None
+    manual: ManualCommand | None = None
+    manual_rx_ns: int = 0
+    manual_mode: bool = False
+    estop: bool = False
+    estop_reason: str = ""
+    wheel_speed: float = 0.0  # [m/s] from the motor controller's status
+    status_rx_ns: int = 0
+    mode: Mode = "idle"
+    faults: list[str] = field(default_factory=list)
+    track: Tracking = field(default_factory=Tracking)
+    rejected: int = 0  # inputs refused (wrong car, unknown path, foreign station)
+    _proj: Projection | None = None
+    _stop_speed: float | None = None  # [m/s] ramp of a controlled stop
+    _last_step_ns: int = 0
+
+    # --- inputs ---------------------------------------------------------------------
+    def on_pose(self, pose: MocapPose) -> None:
+        if pose.tracked and (self.pose is None or pose.capture_ns >= self.pose.capture_ns):
+            self.pose = pose
+
+    def on_reference(self, ref: Reference) -> None:
+        if ref.path not in self.map.paths:
+            self.rejected += 1
+            return
+        if self.track.path and ref.path != self.track.path:
+            self._proj = None  # a new path: match without a hint once
+        self.reference = ref
+
+    def on_manual(self, cmd: ManualCommand, now_ns: int) -> bool:
+        """Take a driver station's command; False (and counted) if that station may not."""
+        if cmd.car != self.car_id or self.params.station is None or (
+                cmd.station != self.params.station):
+            self.rejected += 1
+            return False
+        self.manual, self.manual_rx_ns = cmd, now_ns
+        if cmd.request == "manual":
+            self.manual_mode = True
+        elif cmd.request == "auto":
+            self.manual_mode = False
+            self.reference = None  # automation resumes with a fresh reference only
+        return True
+
+    def on_estop(self, engaged: bool, reason: str) -> None:
+        self.estop, self.estop_reason = engaged, reason
+
+    def on_status(self, erpm: float, now_ns: int) -> None:
+        self.wheel_speed = self.params.car.speed(erpm)
+        self.status_rx_ns = now_ns
+
+    # --- the step -------------------------------------------------------------------
+    def step(self, now_ns: int) -> DriveCommand:
+        p = self.params
+        dt = min(0.1, (now_ns - self._last_step_ns) / 1e9) if self._last_step_ns else 0.02
+        self._last_step_ns = now_ns
+        faults: list[str] = []
+        self.track.v = self.wheel_speed
+        pose_ok = self.pose is not None and now_ns - self.pose.capture_ns <= p.pose_timeout_ns
+        if self.pose is not None and not pose_ok:
+            faults.append("pose_stale")
+        can_ok = self.status_rx_ns and now_ns - self.status_rx_ns <= p.can_timeout_ns
+        if not can_ok:
+            faults.append("can_status_stale")
+        steer = self._steer_along_path() if pose_ok else 0.0
+        self.faults = faults
+        if self.estop:
+            self.mode = "estop"
+            return self._brake(p.estop_current, steer)
+        if not can_ok:
+            self.mode = "fault"
+            return self._brake(p.brake_current, steer)
+        if self.manual_mode:
+            return self._manual(now_ns)
+        if not pose_ok:
+            self.mode = "stopping" if self.reference is not None else "idle"
+            return self._brake(p.brake_current, 0.0)
+        ref = self.reference
+        if ref is None or now_ns < ref.valid_from_ns:
+            self.mode = "idle"
+            return self._brake(p.brake_current / 2, steer)
+        if isinstance(ref, StopRef) or now_ns > ref.valid_until_ns:
+            if not isinstance(ref, StopRef):
+                faults.append("reference_stale")
+            self.mode = "stopping"
+            stop_s = ref.stop_s if isinstance(ref, StopRef) else None
+            return self._controlled_stop(stop_s, steer, dt)
+        self._stop_speed = None
+        self.mode = "auto"
+        if isinstance(ref, TrajectoryRef):
+            s_ref, v_ref, u_ref = tracking.trajectory_setpoint(ref, now_ns)
+            path = self.map.paths[ref.path]
+            err = path.delta(self.track.s, path.wrap(s_ref))
+            self.track.longitudinal_error = err
+            v_cmd = tracking.speed(v_ref, u_ref, err, p.gains)
+        else:
+            assert isinstance(ref, SpeedRef)
+            self.track.longitudinal_error = 0.0
+            v_cmd = max(0.0, ref.speed + p.gains.motor_tau * ref.accel)
+        return self._drive(min(v_cmd, p.max_speed), steer)
+
+    # --- helpers --------------------------------------------------------------------
+    def _steer_along_path(self) -> float:
+        """Match the pose to the reference's path and compute the steering angle."""
+        assert self.pose is not None
+        path_id = self.reference.path if self.reference is not None else self.track.path
+        if not path_id:
+            return 0.0
+        path: Path = self.map.paths[path_id]
+        pose = self.pose
+        yaw = math.atan2(2.0 * (pose.qw * pose.qz + pose.qx * pose.qy),
+                         1.0 - 2.0 * (pose.qy * pose.qy + pose.qz * pose.qz))
+        hint = self._proj.s if self._proj is not None and self.track.path == path_id else None
+        proj = path.project(pose.x, pose.y, yaw, hint=hint)
+        self._proj = proj
+        t = self.track
+        t.path, t.s, t.lateral_error = path_id, proj.s, proj.offset
+        return tracking.steer(path, proj, self.wheel_speed, self.params.gains, self.params.car)
+
+    def _drive(self, v_cmd: float, steer: float) -> DriveCommand:
+        return DriveCommand("rpm", self.params.car.erpm(v_cmd), steer)
+
+    def _brake(self, current: float, steer: float) -> DriveCommand:
+        self._stop_speed = None
+        return DriveCommand("brake", current, steer)
+
+    def _controlled_stop(self, stop_s: float | None, steer: float, dt: float) -> DriveCommand:
+        """Ramp the speed down at `stop_decel` along the path, or stop at `stop_s`."""
+        p = self.params
+        v = self._stop_speed if self._stop_speed is not None else self.wheel_speed
+        v = max(0.0, v - p.stop_decel * dt)
+        if stop_s is not None and self.track.path:
+            path = self.map.paths[self.track.path]
+            remaining = path.delta(self.track.s, path.wrap(stop_s))
+            v = min(v, math.sqrt(max(0.0, 2.0 * p.stop_decel * remaining)))
+        if v <= 0.02:
+            return self._brake(p.brake_current, steer)
+        self._stop_speed = v
+        return self._drive(v, steer)
+
+    def _manual(self, now_ns: int) -> DriveCommand:
+        p = self.params
+        cmd = self.manual
+        fresh = cmd is not None and now_ns - self.manual_rx_ns <= p.manual_timeout_ns
+        self.mode = "manual"
+        if not fresh or cmd is None:
+            self.faults.append("manual_stale")
+            return self._brake(p.brake_current, 0.0)
+        steer = max(-p.manual_max_steer, min(p.manual_max_steer, cmd.steer))
+        if not cmd.deadman:
+            return self._brake(p.brake_current, steer)
+        speed = max(-p.manual_max_speed, min(p.manual_max_speed, cmd.speed))
+        return DriveCommand("rpm", p.car.erpm(speed), steer)
