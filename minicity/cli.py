@@ -27,6 +27,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "bench": ("minicity.bench", "benchmarks that print JSON"),
     "emulator": ("vehicle_agent.emulator_cli", "one virtual car's hardware: motor, servo, body"),
     "agent": ("vehicle_agent.agent_cli", "a car's onboard agent: tracking, watchdogs, CAN"),
+    "mainframe": ("mainframe.mainframe_cli", "the mainframe: CAV threads, coordinators, safety"),
+    "run": ("minicity.runner", "run a scenario end to end (hil: every part a process; sim)"),
     "plan": ("mainframe.plan_cli", "plan minimal exit times for requests in a JSONL file"),
     "map": ("mainframe.map_cli", "inspect and draw road maps"),
     "mocap": ("mocap_bridge.cli", "motion-capture bridge: emulated, real (motioncapture) or mixed"),

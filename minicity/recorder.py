@@ -14,58 +14,32 @@ import argparse
 import logging
 import os
 import queue
-import socket
-import sys
 import threading
 import time
 from pathlib import Path
-from typing import Any
-
-import msgspec
-from mcap.writer import CompressionType, Writer
 
 from minicity.config import add_link_args, link_config
 from minicity.link import Link
+from minicity.mcaplog import McapLog
 from minicity.shell import setup_logging, stop_event
-from schemas import codec
 from schemas.admin import LivelinessChange
-from schemas.header import Stamped
 from schemas.keys import ALIVE, Keys
 
 log = logging.getLogger("minicity.recorder")
 
-LIVELINESS_SCHEMA = "minicity.LivelinessChange"
-_stamped = msgspec.json.Decoder(Stamped)
 
 
 class Recorder:
     """Records a link to one MCAP file; a context manager (closing twice is safe)."""
 
-    def __init__(
-        self, link: Link, path: str | Path, flush_s: float = 0.5, chunk_size: int = 1 << 20
-    ) -> None:
+    def __init__(self, link: Link, path: str | Path, flush_s: float = 0.5,
+                 chunk_size: int = 1 << 20) -> None:
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.messages = 0
         self.errors = 0
-        self._link = link
         self._keys: Keys = link.keys
         self._flush_s = flush_s
-        self._queue: queue.SimpleQueue[Any] = queue.SimpleQueue()
-        self._file = open(self.path, "wb")  # noqa: SIM115 — owned by the writer thread
-        self._writer = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
-        self._writer.start(profile="", library="minicity")
-        self._writer.add_metadata(
-            "minicity",
-            {
-                "prefix": link.keys.prefix,
-                "started_ns": str(time.time_ns()),
-                "host": socket.gethostname(),
-                "command": " ".join(sys.argv),
-            },
-        )
-        self._schemas: dict[str, int] = {}
-        self._channels: dict[str, int] = {}
+        self._log = McapLog(self.path, link.keys, chunk_size)
+        self._queue: queue.SimpleQueue[tuple[LivelinessChange, int]] = queue.SimpleQueue()
         self._closed = False
         self._stopping = threading.Event()
         self._raw = link.subscribe_raw(link.keys.everything())
@@ -79,10 +53,18 @@ class Recorder:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
+    @property
+    def messages(self) -> int:
+        return self._log.messages
+
+    @property
+    def channels(self) -> int:
+        return self._log.channels
+
     def _on_alive(self, kind: str, id: str, alive: bool) -> None:
         now = time.time_ns()
         key = self._keys.key(ALIVE, kind=kind, id=id)
-        self._queue.put((None, LivelinessChange(key, kind, id, alive, now), now))
+        self._queue.put((LivelinessChange(key, kind, id, alive, now), now))
 
     # The writer thread.
     def _run(self) -> None:
@@ -95,65 +77,28 @@ class Recorder:
                 if item is None:
                     break
                 idle = False
-                self._safe_write(*item)
-            while True:
-                try:
-                    self._safe_write(*self._queue.get_nowait())
-                except queue.Empty:
-                    break
+                self._write(*item)
+            self._drain_liveliness()
             if time.monotonic() >= next_flush:
-                self._writer.flush()
+                self._log.flush()
                 next_flush = time.monotonic() + self._flush_s
             if idle:
                 time.sleep(0.001)
 
-    def _safe_write(self, key: str | None, payload: Any, recv_ns: int) -> None:
+    def _write(self, key: str, payload: bytes, recv_ns: int) -> None:
         try:
-            self._write(key, payload, recv_ns)
+            self._log.write(key, payload, recv_ns)
         except Exception:
             self.errors += 1
             log.exception("could not record a message on %s", key)
 
-    def _write(self, key: str | None, payload: Any, recv_ns: int) -> None:
-        if key is None:  # a liveliness change
-            change: LivelinessChange = payload
-            channel = self._channel(change.key, LivelinessChange, LIVELINESS_SCHEMA)
-            self._writer.add_message(channel, recv_ns, codec.encode(change), change.stamp_ns, 0)
-            self.messages += 1
-            return
-        topic = self._keys.topic_of(key)
-        channel = self._channel(key, topic.type, topic.schema_name) if topic else self._channel(key)
-        publish_ns, seq = recv_ns, 0
-        try:
-            stamped = _stamped.decode(payload)
-            if stamped.header is not None:
-                publish_ns, seq = stamped.header.stamp_ns, stamped.header.seq & 0xFFFFFFFF
-            elif stamped.timestamp is not None:
-                ts = stamped.timestamp
-                publish_ns = ts.get("sec", 0) * 1_000_000_000 + ts.get("nsec", 0)
-        except (msgspec.DecodeError, msgspec.ValidationError, TypeError):
-            pass  # recorded as-is: the log keeps what was on the wire, garbage included
-        self._writer.add_message(channel, recv_ns, payload, publish_ns, seq)
-        self.messages += 1
-
-    def _channel(self, key: str, message_type: Any = None, schema_name: str = "") -> int:
-        channel = self._channels.get(key)
-        if channel is None:
-            schema_id = 0
-            if message_type is not None:
-                schema_id = self._schemas.get(schema_name, 0)
-                if not schema_id:
-                    schema_id = self._writer.register_schema(
-                        schema_name, "jsonschema", codec.json_schema(message_type, schema_name)
-                    )
-                    self._schemas[schema_name] = schema_id
-            channel = self._writer.register_channel(key, "json", schema_id)
-            self._channels[key] = channel
-        return channel
-
-    @property
-    def channels(self) -> int:
-        return len(self._channels)
+    def _drain_liveliness(self) -> None:
+        while True:
+            try:
+                change, now = self._queue.get_nowait()
+            except queue.Empty:
+                return
+            self._log.write_liveliness(change, now)
 
     def close(self) -> None:
         """Stop listening, write what is queued, then the summary, and close the file."""
@@ -164,15 +109,10 @@ class Recorder:
         self._thread.join()
         self._alive.close()
         while (item := self._raw.poll()) is not None:
-            self._safe_write(*item)
+            self._write(*item)
         self._raw.close()
-        while True:
-            try:
-                self._safe_write(*self._queue.get_nowait())
-            except queue.Empty:
-                break
-        self._writer.finish()
-        self._file.close()
+        self._drain_liveliness()
+        self._log.close()
 
 
 def configure(parser: argparse.ArgumentParser) -> None:

@@ -20,7 +20,7 @@ from mcap.reader import make_reader
 from minicity.config import add_link_args, link_config
 from minicity.errors import InputError
 from minicity.link import Link
-from minicity.recorder import LIVELINESS_SCHEMA
+from minicity.mcaplog import LIVELINESS_SCHEMA
 from minicity.shell import setup_logging, stop_event
 
 log = logging.getLogger("minicity.replay")

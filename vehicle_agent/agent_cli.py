@@ -13,7 +13,6 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import math
 import statistics
 import threading
 import time
@@ -27,11 +26,16 @@ from minicity.errors import InputError
 from minicity.link import Link, Publisher
 from minicity.probe import percentile
 from minicity.shell import setup_logging, stop_event
-from schemas import canframes as cf
 from schemas.keys import ESTOP, MANUAL, MOCAP, REFERENCE, STATUS
 from schemas.vehicle import EStop, ManualCommand, MocapPose, Reference, VehicleStatus
 from vehicle_agent.bus import open_car_bus
-from vehicle_agent.onboard import AgentCore, AgentParams, DriveCommand
+from vehicle_agent.onboard import (
+    AgentCore,
+    AgentParams,
+    DriveCommand,
+    command_frames,
+    take_frame,
+)
 
 log = logging.getLogger("minicity.agent")
 STATUS_PERIOD_NS = 100_000_000  # 10 Hz
@@ -98,14 +102,9 @@ class AgentShell:
     # CAN (python-can's notifier thread)
     def on_frame(self, msg: can.Message) -> None:
         self.can_rx += 1
-        try:
-            frame = cf.decode(msg)
-        except cf.FrameError:
-            self.bad_frames += 1
-            return
-        if frame.name == "VESC_STATUS" and frame.node == self.vesc_id:
-            with self.lock:
-                self.core.on_status(frame.signals["ERPM"], time.time_ns())
+        with self.lock:
+            if not take_frame(self.core, msg, self.vesc_id, time.time_ns()):
+                self.bad_frames += 1
 
     def on_can_error(self, exc: Exception) -> None:
         self.can_errors += 1
@@ -113,17 +112,11 @@ class AgentShell:
 
     # the control loop
     def _send(self, cmd: DriveCommand) -> None:
-        if cmd.kind == "rpm":
-            motor = cf.vesc_frame("VESC_SET_RPM", self.vesc_id, ERPM=round(cmd.value))
-        else:
-            motor = cf.vesc_frame("VESC_SET_CURRENT_BRAKE", self.vesc_id, Current=cmd.value)
-        self._servo_counter = (self._servo_counter + 1) % 16
-        servo = cf.servo_frame("SERVO_CMD", Angle=round(math.degrees(cmd.steer), 2),
-                               Enable=int(cmd.servo_enable), Counter=self._servo_counter)
+        self._servo_counter += 1
         try:
-            self.bus.send(motor)
-            self.bus.send(servo)
-            self.can_tx += 2
+            for frame in command_frames(cmd, self.vesc_id, self._servo_counter):
+                self.bus.send(frame)
+                self.can_tx += 1
         except can.CanError as exc:
             self.on_can_error(exc)
 

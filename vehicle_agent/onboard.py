@@ -16,7 +16,10 @@ import math
 from dataclasses import dataclass, field
 from typing import Literal
 
+import can
+
 from mainframe.roadmap import Path, Projection, RoadMap
+from schemas import canframes as cf
 from schemas.vehicle import (
     ManualCommand,
     MocapPose,
@@ -227,3 +230,25 @@ class AgentCore:
             return self._brake(p.brake_current, steer)
         speed = max(-p.manual_max_speed, min(p.manual_max_speed, cmd.speed))
         return DriveCommand("rpm", p.car.erpm(speed), steer)
+
+
+def command_frames(cmd: DriveCommand, vesc_id: int, counter: int) -> list[can.Message]:
+    """The CAN frames that carry a drive command: motor set-point, then servo angle."""
+    if cmd.kind == "rpm":
+        motor = cf.vesc_frame("VESC_SET_RPM", vesc_id, ERPM=round(cmd.value))
+    else:
+        motor = cf.vesc_frame("VESC_SET_CURRENT_BRAKE", vesc_id, Current=cmd.value)
+    servo = cf.servo_frame("SERVO_CMD", Angle=round(math.degrees(cmd.steer), 2),
+                           Enable=int(cmd.servo_enable), Counter=counter % 16)
+    return [motor, servo]
+
+
+def take_frame(core: AgentCore, msg: can.Message, vesc_id: int, now_ns: int) -> bool:
+    """Feed a received frame to the core; False if it was not a frame of ours."""
+    try:
+        frame = cf.decode(msg)
+    except cf.FrameError:
+        return False
+    if frame.name == "VESC_STATUS" and frame.node == vesc_id:
+        core.on_status(frame.signals["ERPM"], now_ns)
+    return True

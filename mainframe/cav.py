@@ -1,0 +1,373 @@
+"""One CAV as the mainframe drives it: where it is, which mode it is in, what it is told.
+
+Pure core of the mainframe's per-CAV thread: poses in (`on_pose`), references out (`step`).
+
+Positions: the car is tracked by its rear axle (what the agent follows and mocap reports); the
+planner reasons about its front bumper (`front_offset` ahead), as the safety constraints do.
+Modes:
+  staged   at rest before its start; nothing to send (the agent holds it)
+  release  constant acceleration from rest to its entry speed, then cruise, so that it enters
+           its first zone at `release_s` (one cubic, extrapolated at its final speed)
+  cruise   IDM behind its leader outside zones
+  zone     following its coordinator's plan (optimal controller)
+  baseline the zone's yield/stop controller (baseline controller)
+  fallback no feasible plan: stop before the zone entry, then retry from rest
+  parked   done with its passes: IDM to a stop at its park point
+At `plan_ahead_m` before a zone entry (front bumper) it asks for a plan with the entry time it
+will keep by holding its speed; if there is none it has room to stop before the entry.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Literal
+
+from mainframe.coordinator import PlanAnswer, PlanQuery
+from mainframe.idm import IdmParams, acceleration
+from mainframe.roadmap import Path, RoadMap
+
+NS = 1_000_000_000
+Mode = Literal["staged", "release", "cruise", "zone", "baseline", "fallback", "parked"]
+
+
+@dataclass(frozen=True, slots=True)
+class Ref:
+    """A reference for the agent, in the message's terms (times in Unix ns)."""
+
+    kind: Literal["trajectory", "speed", "stop"]
+    path: str
+    valid_until_ns: int = 0
+    s0: float = 0.0  # trajectory: rear-axle s at τ = 0
+    t0_ns: int = 0
+    tf_ns: int = 0
+    a: float = 0.0
+    b: float = 0.0
+    c: float = 0.0
+    d: float = 0.0
+    speed: float = 0.0  # speed: set-point and feed-forward acceleration
+    accel: float = 0.0
+    stop_s: float | None = None  # stop: rear-axle s to stop at
+
+
+@dataclass(frozen=True, slots=True)
+class ZoneOnPath:
+    zone: str
+    entry: float  # [m] path s of the zone entry
+    length: float  # [m] S
+
+
+@dataclass(frozen=True, slots=True)
+class Event:
+    """Something the results are made of: a plan, a zone entry or exit, a pass completed."""
+
+    kind: Literal["plan", "entry", "exit", "no_plan", "done"]
+    vehicle: str
+    zone: str
+    t_ns: int
+    v: float = 0.0
+    answer: PlanAnswer | None = None
+    compute_us: float = 0.0
+
+
+@dataclass(slots=True)
+class Others:
+    """What a CAV needs from the rest of the world at one step."""
+
+    leader: Callable[[CavCore], tuple[float, float]]  # → (net gap [m], leader speed [m/s])
+    plan: Callable[[str, PlanQuery], tuple[PlanAnswer, float]]  # → (answer, compute µs)
+    exit: Callable[[str, str], None]  # (zone, vehicle)
+    baseline: Callable[[str, str], float | None]  # (zone, vehicle) → accel, None: not held
+
+
+class SpeedEstimator:
+    """Speed from recent positions by least squares: mocap noise (0.5 mm at 100 Hz) would
+    make a two-point difference jitter by ~0.07 m/s; ten points bring it to a few mm/s."""
+
+    def __init__(self, window: int = 10) -> None:
+        self._pts: deque[tuple[float, float]] = deque(maxlen=window)
+
+    def add(self, t_s: float, s: float) -> None:
+        self._pts.append((t_s, s))
+
+    def reset(self) -> None:
+        self._pts.clear()
+
+    def speed(self) -> float:
+        n = len(self._pts)
+        if n < 3:
+            return 0.0
+        mt = sum(t for t, _ in self._pts) / n
+        ms = sum(s for _, s in self._pts) / n
+        var = sum((t - mt) ** 2 for t, _ in self._pts)
+        if var <= 0.0:
+            return 0.0
+        return sum((t - mt) * (s - ms) for t, s in self._pts) / var
+
+
+@dataclass(slots=True)
+class CavParams:
+    front_offset: float = 0.0875  # [m] rear axle → front bumper (wheelbase + front overhang)
+    length: float = 0.1  # [m]
+    plan_ahead_m: float = 0.35  # [m] room to stop from 0.5 m/s at 0.45 m/s² before the entry
+    passes: int = 1
+    controller: Literal["optimal", "baseline"] = "optimal"
+    vmin: float = 0.15
+    vmax: float = 0.5
+    baseline_range: float = 2.0  # [m] the baseline controls from this far before the entry
+    ref_valid_s: float = 0.5  # [s] a speed reference is stale after this (mainframe gone)
+    retry_s: float = 0.5  # [s] between plan attempts in fallback
+
+
+@dataclass(slots=True)
+class CavCore:
+    id: str
+    path_id: str
+    road: RoadMap
+    idm: IdmParams
+    params: CavParams
+    epoch_ns: int  # the run's t = 0: the coordinators count time in seconds from here
+    start_ns: int  # when it starts moving
+    release_ns: int  # when its front reaches its first zone entry
+    entry_speed: float
+    stage_s: float  # [m] rear-axle s where it waits
+    mode: Mode = "staged"
+    s: float = 0.0  # [m] rear-axle s on its path (wrapped on a closed path)
+    odometer: float = 0.0  # [m] distance driven along the path (unwrapped)
+    v: float = 0.0  # [m/s]
+    x: float = 0.0
+    y: float = 0.0
+    yaw: float = 0.0
+    pose_ns: int = 0
+    zone: ZoneOnPath | None = None  # the zone it is in or approaching
+    passes_done: int = 0
+    events: list[Event] = field(default_factory=list)
+    _speed: SpeedEstimator = field(default_factory=SpeedEstimator)
+    _v_cmd: float = 0.0
+    _last_ns: int = 0
+    _next_retry_ns: int = 0
+    _entered: bool = False
+    _queued: Ref | None = None  # a plan to send when its run-up ends (after a fallback)
+
+    @property
+    def path(self) -> Path:
+        return self.road.paths[self.path_id]
+
+    @property
+    def front(self) -> float:
+        """[m] path s of the front bumper (unwrapped: may exceed a closed path's length)."""
+        return self.s + self.params.front_offset
+
+    def zones(self) -> list[ZoneOnPath]:
+        """The zones on this path, by entry s."""
+        out = [ZoneOnPath(z.id, zp.entry_s, zp.length)
+               for z in self.road.zones.values() if (zp := z.paths.get(self.path_id))]
+        return sorted(out, key=lambda z: z.entry)
+
+    def ahead(self, target: float) -> float:
+        """[m] how far `target` (path s) is ahead of the front bumper, along the path."""
+        d = target - (self.s + self.params.front_offset)
+        if self.path.closed:
+            d %= self.path.length
+            if d > self.path.length - 1.0:  # just passed it: slightly behind, not a lap ahead
+                d -= self.path.length
+        return d
+
+    # --- inputs -----------------------------------------------------------------------
+    def on_pose(self, x: float, y: float, yaw: float, t_ns: int) -> None:
+        hint = self.s if self.pose_ns else None
+        proj = self.path.project(x, y, yaw, hint=hint)
+        if self.pose_ns:
+            self.odometer += self.path.delta(self.s, proj.s)
+        self.s, self.x, self.y, self.yaw = proj.s, x, y, yaw
+        self.pose_ns = t_ns
+        self._speed.add(t_ns / NS, self.odometer)
+        self.v = self._speed.speed()
+
+    # --- the step ---------------------------------------------------------------------
+    def step(self, now_ns: int, others: Others) -> Ref | None:
+        """The reference to send now, or None to keep the last one."""
+        dt = min(0.2, (now_ns - self._last_ns) / NS) if self._last_ns else 0.0
+        self._last_ns = now_ns
+        if self.mode == "staged":
+            if now_ns < self.start_ns:
+                return None
+            self.mode = "release"
+            self.zone = self.zones()[0] if self.zones() else None
+            return (self._release_ref(self.stage_s, self.start_ns, self.release_ns))
+        if self.mode == "release":
+            return self._approach(now_ns, others)
+        if self.mode == "zone":
+            if self._queued is not None and now_ns >= self._queued.t0_ns:
+                ref, self._queued = self._queued, None
+                return self._in_zone(now_ns, others) or ref
+            return self._in_zone(now_ns, others)
+        if self.mode == "fallback":
+            return self._fallback(now_ns, others)
+        if self.mode == "baseline":
+            return self._baseline(now_ns, others, dt)
+        return self._cruise(now_ns, others, dt)
+
+
+    # --- modes --------------------------------------------------------------------------
+    def _release_ref(self, s_from: float, t_start: int, t_entry: int) -> Ref:
+        """From rest at `s_from`: constant acceleration to the entry speed, then cruise, so that
+        the front bumper reaches the zone entry at `t_entry`.
+
+        Over the run-up d in T = t_entry − t_start, accelerating for t_a then cruising at v:
+        v t_a / 2 + v (T − t_a) = d, so t_a = 2 (T − d / v), which needs d/v < T ≤ 2 d/v.
+        """
+        assert self.zone is not None
+        v = self.entry_speed
+        run_up = self.zone.entry - (s_from + self.params.front_offset)
+        if self.path.closed:
+            run_up %= self.path.length
+        total = (t_entry - t_start) / NS
+        t_acc = min(max(2.0 * (total - run_up / v), 1e-3), total)
+        return Ref("trajectory", self.path_id, t_entry + 30 * NS, s0=s_from, t0_ns=t_start,
+                   tf_ns=t_start + int(t_acc * NS), b=v / (2.0 * t_acc))
+
+    def _approach(self, now_ns: int, others: Others) -> Ref | None:
+        """Before a zone: ask for the plan at the planning point; meanwhile hold course."""
+        z = self.zone
+        if z is None:
+            return None
+        d = self.ahead(z.entry)
+        if self.params.controller == "baseline":
+            if d <= self.params.baseline_range:
+                self.mode = "baseline"
+            return None
+        if d > self.params.plan_ahead_m:
+            return None
+        if self.mode == "release" and self.release_ns > now_ns:
+            t0, v0 = self.release_ns, self.entry_speed  # the run-up's own entry, exactly
+        else:
+            v0 = min(max(self.v, self.params.vmin), self.params.vmax)
+            t0 = now_ns + int(max(d, 0.0) / max(self.v, 0.05) * NS)
+        return self._ask(z, t0, v0, now_ns, others)
+
+    def _query(self, t0_ns: int, v0: float) -> PlanQuery:
+        return PlanQuery(self.id, self.path_id, (t0_ns - self.epoch_ns) / NS, v0,
+                         self.params.length)
+
+    def _plan_ref(self, z: ZoneOnPath, answer: PlanAnswer) -> Ref:
+        """The plan as a rear-axle reference: the planner's p is the front bumper's."""
+        s0 = self.path.wrap(z.entry - self.params.front_offset)
+        tf = self.epoch_ns + round(answer.tf * NS)
+        return Ref("trajectory", self.path_id, tf + 5 * NS, s0=s0,
+                   t0_ns=self.epoch_ns + round(answer.t0 * NS), tf_ns=tf,
+                   a=answer.a, b=answer.b, c=answer.c, d=answer.d)
+
+    def _ask(self, z: ZoneOnPath, t0: int, v0: float, now_ns: int, others: Others) -> Ref:
+        answer, us = others.plan(z.zone, self._query(t0, v0))
+        if answer.feasible:
+            self.events.append(Event("plan", self.id, z.zone, now_ns, v0, answer, us))
+            self.mode = "zone"
+            self._entered = False
+            return (self._plan_ref(z, answer))
+        self.events.append(Event("no_plan", self.id, z.zone, now_ns, v0, answer, us))
+        self.mode = "fallback"
+        self._next_retry_ns = now_ns + int(self.params.retry_s * NS)
+        stop_at = self.path.wrap(z.entry - self.params.front_offset - 0.05)
+        return (Ref("stop", self.path_id, stop_s=stop_at))
+
+    def _in_zone(self, now_ns: int, others: Others) -> Ref | None:
+        z = self.zone
+        assert z is not None
+        d = self.ahead(z.entry)
+        if not self._entered and d <= 0.0:
+            self._entered = True
+            self.events.append(Event("entry", self.id, z.zone, now_ns, self.v))
+        if self._entered and self.ahead(z.entry + z.length) <= 0.0:
+            return self._exit(now_ns, others)
+        return None
+
+    def _exit(self, now_ns: int, others: Others) -> Ref | None:
+        z = self.zone
+        assert z is not None
+        if self.mode == "zone":
+            others.exit(z.zone, self.id)
+        self.events.append(Event("exit", self.id, z.zone, now_ns, self.v))
+        self.passes_done += 1
+        zones = self.zones()
+        i = zones.index(z)
+        if i + 1 < len(zones):
+            self.zone = zones[i + 1]
+        elif self.path.closed and self.passes_done < self.params.passes * len(zones):
+            self.zone = zones[0]
+        else:
+            self.zone = None
+        if self.passes_done >= self.params.passes * len(zones):
+            self.events.append(Event("done", self.id, z.zone, now_ns, self.v))
+            self.mode = "parked"
+        else:
+            self.mode = "cruise"
+        self._v_cmd = self.v
+        return None
+
+    def _fallback(self, now_ns: int, others: Others) -> Ref | None:
+        """Stopped (or stopping) before the entry: retry with a start from rest."""
+        z = self.zone
+        assert z is not None
+        if now_ns < self._next_retry_ns or self.v > 0.02:
+            return None
+        d = self.ahead(z.entry)
+        if d <= 0.02:
+            d = 0.02
+        v_entry = min(1.5 * self.params.vmin, self.params.vmax)
+        t_acc = 2.0 * d / v_entry  # constant acceleration from rest over d
+        t_start = now_ns + int(0.1 * NS)
+        t0 = t_start + int(t_acc * NS)
+        answer, us = others.plan(z.zone, self._query(t0, v_entry))
+        if not answer.feasible:
+            self.events.append(Event("no_plan", self.id, z.zone, now_ns, v_entry, answer, us))
+            self._next_retry_ns = now_ns + int(self.params.retry_s * NS)
+            return None
+        # the run-up now, the zone plan when the run-up reaches the entry at t0
+        self.events.append(Event("plan", self.id, z.zone, now_ns, v_entry, answer, us))
+        self.mode = "zone"
+        self._entered = False
+        self.entry_speed = v_entry
+        self._queued = self._plan_ref(z, answer)
+        return (self._release_ref(self.s, t_start, t0))
+
+    def _cruise(self, now_ns: int, others: Others, dt: float) -> Ref | None:
+        if self.mode == "cruise" and self.zone is not None:
+            ref = self._approach(now_ns, others)
+            if ref is not None or self.mode != "cruise":
+                return ref
+        gap, v_lead = others.leader(self)
+        if self.mode == "parked":
+            gap = min(gap, self._park_gap())
+        a = acceleration(self._v_cmd, gap, v_lead, self.idm)
+        if abs(self._v_cmd - self.v) > 0.1:
+            self._v_cmd = self.v  # re-sync the integrator with the car
+        self._v_cmd = max(0.0, self._v_cmd + a * dt)
+        return (Ref("speed", self.path_id, now_ns + int(self.params.ref_valid_s * NS),
+                              speed=self._v_cmd, accel=a))
+
+    def _baseline(self, now_ns: int, others: Others, dt: float) -> Ref | None:
+        z = self.zone
+        assert z is not None
+        if not self._entered and self.ahead(z.entry) <= 0.0:
+            self._entered = True
+            self.events.append(Event("entry", self.id, z.zone, now_ns, self.v))
+        if self._entered and self.ahead(z.entry + z.length) <= 0.0:
+            self._entered = False
+            return self._exit(now_ns, others)
+        a = others.baseline(z.zone, self.id)
+        if a is None:
+            gap, v_lead = others.leader(self)
+            a = acceleration(self._v_cmd, gap, v_lead, self.idm)
+        if abs(self._v_cmd - self.v) > 0.1:
+            self._v_cmd = self.v
+        self._v_cmd = max(0.0, self._v_cmd + a * dt)
+        return (Ref("speed", self.path_id, now_ns + int(self.params.ref_valid_s * NS),
+                              speed=self._v_cmd, accel=a))
+
+    def _park_gap(self) -> float:
+        """Distance to the park point: the end of an open path, the staging point of a loop."""
+        if not self.path.closed:
+            return max(0.0, self.path.length - 0.15 - self.front)
+        return max(0.0, self.ahead(self.stage_s + self.params.front_offset))

@@ -1,0 +1,244 @@
+"""`minicity mainframe SCENARIO`: the mainframe process.
+
+The shell around `World`: one thread per CAV (as in the lab) takes that car's mocap poses,
+runs its mode machine and publishes its reference; each zone's coordinator answers plan
+requests as a Zenoh queryable (`coord/<zone>/plan`), so a CAV's own computer could ask it
+directly — the CAV threads ask it the same way. A baseline thread steps the yield/stop
+controllers; the safety monitor watches ground truth (emulation) or mocap poses, the agents'
+tracking errors and pose ages, and stops the run with an e-stop when it must. The run starts
+when the runner says so (`admin/run`), which fixes the run's epoch.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import queue
+import threading
+import time
+from collections import Counter
+
+from mainframe.cav import NS, CavCore
+from mainframe.coordinator import PlanAnswer, PlanQuery
+from mainframe.messages import answer_message, event_message, reference_message
+from mainframe.monitor import SafetyMonitor
+from mainframe.scenario import Scenario, load_scenario
+from mainframe.world import World
+from minicity.config import add_link_args, link_config
+from minicity.errors import LinkError
+from minicity.link import Link, Publisher
+from minicity.shell import setup_logging, stop_event
+from mocap_bridge.observation import quaternion_yaw
+from schemas.keys import (
+    ESTOP,
+    MAINFRAME_STATUS,
+    MOCAP,
+    PLAN,
+    REFERENCE,
+    RUN_CONTROL,
+    STATUS,
+    TRUTH,
+    ZONE_EVENT,
+)
+from schemas.mainframe import MainframeStatus, PlanAnswerMsg, PlanQueryMsg, RunControl, ZoneEvent
+from schemas.vehicle import EStop, MocapPose, Reference, TruthPose, VehicleStatus
+
+log = logging.getLogger("minicity.mainframe")
+SPEED_REF_PERIOD_NS = 50_000_000  # speed references at 20 Hz
+REPEAT_NS = 1_000_000_000  # trajectories and stops are repeated every second
+MONITOR_PERIOD_S = 0.05
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("scenario", help="scenario name or file")
+    parser.add_argument("--variant", help="one of the scenario's named variants")
+    parser.add_argument("--truth", action="store_true",
+                        help="safety monitor on emulator ground truth (default: mocap)")
+    add_link_args(parser)
+
+
+class Mainframe:
+    def __init__(self, scenario: Scenario, link: Link, use_truth: bool) -> None:
+        self.scenario = scenario
+        self.link = link
+        self.use_truth = use_truth
+        self.world: World | None = None
+        self.run = 0
+        self.lock = threading.Lock()
+        self.started = threading.Event()
+        self.stop_run = threading.Event()
+        self.stopped_reason = ""
+        self.plans = 0
+        self.monitor = SafetyMonitor()
+        self.events: Publisher[ZoneEvent] = link.publisher(ZONE_EVENT)
+        self.status: Publisher[MainframeStatus] = link.publisher(MAINFRAME_STATUS)
+        self.estop: Publisher[EStop] = link.publisher(ESTOP)
+        self.refs: dict[str, Publisher[Reference]] = {
+            v.id: link.publisher(REFERENCE, car=v.id) for v in scenario.spec.vehicles}
+        self.poses: dict[str, queue.SimpleQueue[MocapPose]] = {
+            v.id: queue.SimpleQueue() for v in scenario.spec.vehicles}
+        for zid in scenario.road.zones:
+            link.serve(PLAN, self._serve_plan, zone=zid)
+        for v in scenario.spec.vehicles:
+            link.subscribe(MOCAP, self.poses[v.id].put, body=f"car{v.id}")
+        link.subscribe(RUN_CONTROL, self._on_run)
+        link.subscribe(STATUS, self._on_status)
+        if use_truth:
+            link.subscribe(TRUTH, self._on_truth)
+
+    # --- inputs -------------------------------------------------------------------------
+    def _on_run(self, msg: RunControl) -> None:
+        with self.lock:
+            if msg.command == "start" and not self.started.is_set():
+                self.world = World(self.scenario, msg.epoch_ns)
+                self.run = msg.run
+                self.started.set()
+                log.info("run %d: epoch %.3f s from now", msg.run,
+                         (msg.epoch_ns - time.time_ns()) / NS)
+            elif msg.command == "stop":
+                self.stop_run.set()
+
+    def _on_status(self, msg: VehicleStatus) -> None:
+        if msg.mode == "auto":
+            self.monitor.on_tracking(msg.car, msg.lateral_error, time.time_ns())
+
+    def _on_truth(self, msg: TruthPose) -> None:
+        self.monitor.on_pose(msg.body.removeprefix("car"), msg.header.stamp_ns, msg.x, msg.y,
+                             msg.yaw)
+
+    def _serve_plan(self, q: PlanQueryMsg) -> PlanAnswerMsg:
+        world = self.world
+        if world is None:
+            return PlanAnswerMsg(q.vehicle, q.path, False, q.t0_ns, 0, 0, 0, 0, 0, "no run",
+                                 "no run has started")
+        zone = next(z for z, c in world.coordinators.items() if q.path in c.zone.paths)
+        answer, us = world.plan(zone, PlanQuery(q.vehicle, q.path,
+                                                (q.t0_ns - world.epoch_ns) / NS, q.v0, q.length))
+        with self.lock:
+            self.plans += 1
+        return answer_message(answer, world.epoch_ns, us)
+
+    # --- the CAV threads ----------------------------------------------------------------
+    def _plan_over_link(self, zone: str, query: PlanQuery) -> tuple[PlanAnswer, float]:
+        """A CAV asks its zone's coordinator through Zenoh, as a CAV's own computer would."""
+        assert self.world is not None
+        epoch = self.world.epoch_ns
+        msg = PlanQueryMsg(query.vehicle, query.path, epoch + round(query.t0 * NS), query.v0,
+                           query.length)
+        try:
+            a = self.link.request_one(PLAN, msg, timeout_s=0.5, zone=zone)
+        except LinkError as exc:
+            return PlanAnswer(query.vehicle, query.path, False, query.t0, 0, 0, 0, 0, 0,
+                              "link", str(exc)), 0.0
+        return PlanAnswer(a.vehicle, a.path, a.feasible, (a.t0_ns - epoch) / NS,
+                          (a.tf_ns - epoch) / NS, a.a, a.b, a.c, a.d, a.binding,
+                          a.reason), a.compute_us
+
+    def cav_thread(self, cav: CavCore, stop: threading.Event) -> None:
+        assert self.world is not None
+        others = self.world.others(self._plan_over_link)
+        poses = self.poses[cav.id]
+        pub = self.refs[cav.id]
+        last_sent = None
+        last_sent_ns = 0
+        logged = 0
+        while not stop.is_set() and not self.stop_run.is_set():
+            try:
+                pose = poses.get(timeout=0.05)
+            except queue.Empty:
+                pose = None
+            now = time.time_ns()
+            if pose is not None:
+                while True:  # only the newest pose matters
+                    try:
+                        pose = poses.get_nowait()
+                    except queue.Empty:
+                        break
+                yaw = quaternion_yaw(pose.qx, pose.qy, pose.qz, pose.qw)
+                cav.on_pose(pose.x, pose.y, yaw, pose.capture_ns)
+                if not self.use_truth:
+                    self.monitor.on_pose(cav.id, pose.capture_ns, pose.x, pose.y, yaw)
+            ref = cav.step(now, others) if cav.pose_ns else None
+            if ref is not None and (ref.kind != "speed" or last_sent is None or
+                                    last_sent.kind != "speed" or
+                                    now - last_sent_ns >= SPEED_REF_PERIOD_NS):
+                last_sent, last_sent_ns = ref, now
+                pub.put(reference_message(ref, pub.header(), now))
+            elif last_sent is not None and last_sent.kind != "speed" and (
+                    now - last_sent_ns >= REPEAT_NS):
+                last_sent_ns = now
+                pub.put(reference_message(last_sent, pub.header(), now))
+            while logged < len(cav.events):
+                event = cav.events[logged]
+                logged += 1
+                self.events.put(event_message(event, self.events.header(), cav.path_id,
+                                              self.world.epoch_ns))
+
+    # --- the rest -----------------------------------------------------------------------
+    def baseline_thread(self, stop: threading.Event) -> None:
+        assert self.world is not None
+        while not stop.wait(0.05) and not self.stop_run.is_set():
+            self.world.step_baselines()
+
+    def supervise(self, stop: threading.Event) -> None:
+        """Status at 2 Hz and the safety monitor at 20 Hz until the run ends."""
+        assert self.world is not None
+        world = self.world
+        cars = list(world.cavs)
+        next_status = 0.0
+        while not stop.wait(MONITOR_PERIOD_S):
+            now = time.time_ns()
+            reason = self.monitor.check(now, cars) if now >= world.epoch_ns else None
+            if reason and not self.stopped_reason:
+                self.stopped_reason = reason
+                log.error("safety monitor: %s: e-stop", reason)
+                for _ in range(3):
+                    self.estop.put(EStop(self.estop.header(), True, reason))
+                self.stop_run.set()
+            if time.monotonic() >= next_status or self.stop_run.is_set():
+                next_status = time.monotonic() + 0.5
+                self._publish_status(now)
+            if self.stop_run.is_set():
+                return
+
+    def _publish_status(self, now: int) -> None:
+        world = self.world
+        assert world is not None
+        modes = Counter(c.mode for c in world.cavs.values())
+        zones = Counter(c.zone.zone for c in world.cavs.values()
+                        if c.zone is not None and c.mode in ("zone", "baseline"))
+        with self.lock:
+            plans = self.plans
+        self.status.put(MainframeStatus(
+            self.status.header(), self.run, (now - world.epoch_ns) / NS, dict(modes),
+            dict(zones), plans, modes.get("parked", 0), len(world.cavs),
+            stopped=bool(self.stopped_reason), reason=self.stopped_reason))
+
+
+def run(args: argparse.Namespace) -> int:
+    setup_logging()
+    scenario = load_scenario(args.scenario, args.variant)
+    stop = stop_event()
+    with Link(link_config(args), "mainframe", "main") as link:
+        mf = Mainframe(scenario, link, args.truth)
+        link.ready()
+        log.info("mainframe: scenario %s, %d CAVs, %d zones, pid %d", scenario.name,
+                 len(scenario.spec.vehicles), len(scenario.road.zones), os.getpid())
+        while not stop.is_set() and not mf.started.wait(0.1):
+            pass
+        if mf.world is None:
+            return 0
+        threads = [threading.Thread(target=mf.cav_thread, args=(cav, stop), name=f"cav-{cid}",
+                                    daemon=True) for cid, cav in mf.world.cavs.items()]
+        if mf.world.baselines:
+            threads.append(threading.Thread(target=mf.baseline_thread, args=(stop,),
+                                            daemon=True))
+        for t in threads:
+            t.start()
+        mf.supervise(stop)
+        while not stop.is_set() and mf.stop_run.is_set() and mf.stopped_reason:
+            stop.wait(0.5)  # keep the e-stop standing until the runner ends us
+        for t in threads:
+            t.join(timeout=2.0)
+    return 0

@@ -1,0 +1,71 @@
+"""The mainframe's safety monitor: true separation between car bodies, tracking error, pose age.
+
+A collision stops the run at once; a sustained breach stops it after its hold time, so that one
+spike does not (tracking error > 0.15 m for 1 s, pose age > 0.5 s for 2 s). Pure: the process
+feeds it what arrives and asks `check(now)`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from mainframe.results import body_gap, corners
+
+NS = 1_000_000_000
+
+
+@dataclass(frozen=True, slots=True)
+class MonitorParams:
+    tracking_limit_m: float = 0.15
+    tracking_hold_s: float = 1.0
+    pose_age_limit_s: float = 0.5
+    pose_age_hold_s: float = 2.0
+
+
+@dataclass(slots=True)
+class SafetyMonitor:
+    params: MonitorParams = field(default_factory=MonitorParams)
+    bodies: dict[str, tuple[int, float, float, float]] = field(default_factory=dict)
+    tracking: dict[str, float] = field(default_factory=dict)  # car → |lateral error| [m]
+    min_gap: float = math.inf
+    _tracking_since: dict[str, int] = field(default_factory=dict)
+    _stale_since: dict[str, int] = field(default_factory=dict)
+
+    def on_pose(self, car: str, t_ns: int, x: float, y: float, yaw: float) -> None:
+        self.bodies[car] = (t_ns, x, y, yaw)
+
+    def on_tracking(self, car: str, error: float, now_ns: int) -> None:
+        self.tracking[car] = abs(error)
+        if abs(error) > self.params.tracking_limit_m:
+            self._tracking_since.setdefault(car, now_ns)
+        else:
+            self._tracking_since.pop(car, None)
+
+    def check(self, now_ns: int, cars: list[str]) -> str | None:
+        """Why the run must stop now, or None."""
+        p = self.params
+        items = sorted(self.bodies.items())
+        for i in range(len(items)):
+            ci, (_, xi, yi, ai) = items[i]
+            for cj, (_, xj, yj, aj) in items[i + 1 :]:
+                if math.hypot(xi - xj, yi - yj) > 0.5:
+                    continue
+                gap = body_gap(corners(xi, yi, ai), corners(xj, yj, aj))
+                self.min_gap = min(self.min_gap, gap)
+                if gap == 0.0:
+                    return f"collision between car {ci} and car {cj} at ({xi:.2f}, {yi:.2f})"
+        for car, since in self._tracking_since.items():
+            if now_ns - since >= p.tracking_hold_s * NS:
+                return (f"car {car}: tracking error {self.tracking[car]:.2f} m over "
+                        f"{p.tracking_limit_m} m for {p.tracking_hold_s} s")
+        for car in cars:
+            seen = self.bodies.get(car)
+            age = (now_ns - seen[0]) / NS if seen else math.inf
+            if age > p.pose_age_limit_s:
+                since = self._stale_since.setdefault(car, now_ns)
+                if now_ns - since >= p.pose_age_hold_s * NS:
+                    return f"car {car}: no fresh pose for {p.pose_age_hold_s} s"
+            else:
+                self._stale_since.pop(car, None)
+        return None

@@ -1,0 +1,262 @@
+"""A run's results, computed from its MCAP log alone: ground truth and the mainframe's events.
+
+Both modes write the same log, so `hil` and `sim` are measured by the same code. Per vehicle
+and zone pass: minimum and mean speed inside the control zone, the planned exit time (the
+coordinator's tf) against the achieved one (when the ground-truth front bumper crossed the zone
+exit), plan compute time; over the run: stops (a speed falling below 0.02 m/s after moving),
+collisions and the minimum gap between car bodies (oriented rectangles), all from truth.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+from bisect import bisect_left
+from collections import defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from mcap.reader import make_reader
+
+from mainframe.feasibility import feasible_set
+from mainframe.scenario import Scenario
+from schemas import codec
+from schemas.keys import RUN_CONTROL, TRUTH, ZONE_EVENT, Keys
+from schemas.mainframe import RunControl, ZoneEvent
+from schemas.vehicle import TruthPose
+from vehicle_agent.car import LAB_CAR
+
+NS = 1_000_000_000
+STOP_SPEED = 0.02  # [m/s] below this a car has stopped ...
+MOVING_SPEED = 0.05  # [m/s] ... once it has moved faster than this (no chatter at rest)
+SLOT_NS = 10_000_000  # truth is compared between cars in 10 ms slots
+FRONT_OFFSET = LAB_CAR.length - LAB_CAR.rear_overhang  # [m] rear axle → front bumper
+
+
+Sample = tuple[int, float, float, float, float]  # t_ns, x, y, yaw, v
+
+
+@dataclass
+class RunLog:
+    truth: dict[str, list[Sample]] = field(default_factory=dict)  # body → samples in time order
+    events: list[ZoneEvent] = field(default_factory=list)
+    messages: int = 0
+    first_ns: int = 0
+    last_ns: int = 0
+    epoch_ns: int = 0  # the run's t = 0, from the runner's start message
+
+
+def read_log(path: str | Path, prefix: str, t_from: int = 0, t_to: int = 1 << 62) -> RunLog:
+    """Truth and events under `prefix` logged in [t_from, t_to] (one run of several)."""
+    keys = Keys(prefix)
+    log = RunLog()
+    truth: dict[str, list[Sample]] = defaultdict(list)
+    with open(path, "rb") as f:
+        for _, channel, message in make_reader(f).iter_messages(log_time_order=True):
+            if not t_from <= message.log_time <= t_to:
+                continue
+            log.messages += 1
+            log.first_ns = log.first_ns or message.log_time
+            log.last_ns = message.log_time
+            topic = keys.topic_of(channel.topic)
+            try:
+                if topic is TRUTH:
+                    t: TruthPose = codec.decode(message.data, TruthPose)
+                    truth[t.body].append((t.header.stamp_ns, t.x, t.y, t.yaw, t.v))
+                elif topic is ZONE_EVENT:
+                    log.events.append(codec.decode(message.data, ZoneEvent))
+                elif topic is RUN_CONTROL:
+                    run = codec.decode(message.data, RunControl)
+                    if run.command == "start":
+                        log.epoch_ns = run.epoch_ns
+            except ValueError:
+                continue  # the log keeps garbage too; results ignore it
+    log.truth = {b: sorted(s) for b, s in truth.items()}
+    return log
+
+
+# --- geometry of car bodies -----------------------------------------------------------------
+def corners(x: float, y: float, yaw: float) -> list[tuple[float, float]]:
+    """The four corners of a car body whose rear axle is at (x, y)."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    back, front = -LAB_CAR.rear_overhang, FRONT_OFFSET
+    w = LAB_CAR.width / 2
+    return [(x + c * a - s * b, y + s * a + c * b) for a, b in
+            ((back, -w), (front, -w), (front, w), (back, w))]
+
+
+def _overlap(p: list[tuple[float, float]], q: list[tuple[float, float]]) -> bool:
+    """Separating-axis test for two convex quadrilaterals."""
+    for poly in (p, q):
+        for i in range(4):
+            (x1, y1), (x2, y2) = poly[i], poly[(i + 1) % 4]
+            nx, ny = y1 - y2, x2 - x1
+            a = [nx * x + ny * y for x, y in p]
+            b = [nx * x + ny * y for x, y in q]
+            if max(a) < min(b) or max(b) < min(a):
+                return False
+    return True
+
+
+def _seg_dist(a: tuple[float, float], b: tuple[float, float], p: tuple[float, float]) -> float:
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    t = ((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / (dx * dx + dy * dy)
+    t = min(1.0, max(0.0, t))
+    return math.hypot(a[0] + t * dx - p[0], a[1] + t * dy - p[1])
+
+
+def body_gap(p: list[tuple[float, float]], q: list[tuple[float, float]]) -> float:
+    """Distance between two car bodies [m]; 0 when they overlap."""
+    if _overlap(p, q):
+        return 0.0
+    best = math.inf
+    for poly, other in ((p, q), (q, p)):
+        for i in range(4):
+            for pt in other:
+                best = min(best, _seg_dist(poly[i], poly[(i + 1) % 4], pt))
+    return best
+
+
+def gaps(truth: dict[str, list[Sample]]) -> tuple[float, int]:
+    """(minimum gap between any two bodies [m], collisions: pairs starting to overlap)."""
+    slots: dict[int, dict[str, Sample]] = defaultdict(dict)
+    for body, samples in truth.items():
+        for smp in samples:
+            slots[smp[0] // SLOT_NS][body] = smp
+    min_gap, collisions = math.inf, 0
+    touching: set[tuple[str, str]] = set()
+    reach = LAB_CAR.length + LAB_CAR.width  # centres further apart cannot be closer than ...
+    for slot in sorted(slots):
+        cars = sorted(slots[slot].items())
+        now_touching: set[tuple[str, str]] = set()
+        for i in range(len(cars)):
+            bi, (_, xi, yi, yi_, _) = cars[i]
+            for j in range(i + 1, len(cars)):
+                bj, (_, xj, yj, yj_, _) = cars[j]
+                centre = math.hypot(xi - xj, yi - yj)
+                if centre - reach > min_gap:
+                    continue
+                g = body_gap(corners(xi, yi, yi_), corners(xj, yj, yj_))
+                min_gap = min(min_gap, g)
+                if g == 0.0:
+                    now_touching.add((bi, bj))
+        collisions += len(now_touching - touching)
+        touching = now_touching
+    return min_gap, collisions
+
+
+# --- per vehicle ------------------------------------------------------------------------------
+def _crossing(samples: list[Sample], path: Any, target: float, t_from: int) -> int | None:
+    """When the front bumper first passes path s = `target` after `t_from` (interpolated)."""
+    i = bisect_left(samples, (t_from,))
+    hint: float | None = None
+    prev: tuple[int, float] | None = None
+    for t, x, y, yaw, _ in samples[i:]:
+        pr = path.project(x, y, yaw, hint=hint)
+        hint = pr.s
+        ahead = path.delta(target, pr.s + FRONT_OFFSET) if path.closed else (
+            pr.s + FRONT_OFFSET - target)
+        if prev is not None and prev[1] < 0.0 <= ahead and ahead - prev[1] < 1.0:
+            frac = -prev[1] / (ahead - prev[1])
+            return round(prev[0] + frac * (t - prev[0]))
+        prev = (t, ahead)
+    return None
+
+
+def _stops(samples: list[Sample], t_from: int, t_to: int) -> int:
+    stops, moving = 0, False
+    for t, *_, v in samples:
+        if t < t_from or t > t_to:
+            continue
+        if v > MOVING_SPEED:
+            moving = True
+        elif v < STOP_SPEED and moving:
+            stops += 1
+            moving = False
+    return stops
+
+
+def compute(scenario: Scenario, log: RunLog, mode: str, seed: int) -> dict[str, Any]:
+    """The contract's results.json for one run."""
+    road = scenario.road
+    by_vehicle: dict[str, list[ZoneEvent]] = defaultdict(list)
+    for e in log.events:
+        by_vehicle[e.vehicle].append(e)
+    rows, errors_pct, plan_us = [], [], []
+    for spec in scenario.spec.vehicles:
+        samples = log.truth.get(f"car{spec.id}", [])
+        events = sorted(by_vehicle.get(spec.id, []), key=lambda e: e.t_ns)
+        path = road.paths[spec.path]
+        passes = []
+        plan = None
+        for e in events:
+            if e.kind == "plan" and e.plan is not None and e.plan.feasible:
+                plan = e
+            elif e.kind == "entry":
+                zp = road.zones[e.zone].paths[spec.path]
+                t_in = _crossing(samples, path, zp.entry_s, e.t_ns - 2 * NS) or e.t_ns
+                t_out = _crossing(samples, path, path.wrap(zp.entry_s + zp.length), t_in)
+                speeds = [v for t, *_, v in samples if t_out and t_in <= t <= t_out]
+                p = {"zone": e.zone, "entry_s": (t_in - log.epoch_ns) / NS}
+                if plan is not None and plan.plan is not None and plan.zone == e.zone:
+                    ans = plan.plan
+                    p["planned_exit_s"] = (ans.tf_ns - log.epoch_ns) / NS
+                    p["planned_T_s"] = (ans.tf_ns - ans.t0_ns) / NS
+                    p["entry_v"] = plan.v
+                    p["binding"] = ans.binding
+                    p["plan_us"] = ans.compute_us
+                    fs = feasible_set(zp.length, plan.v, scenario.limits)
+                    p["feasible_T_s"] = [list(iv) for iv in fs.intervals]
+                    plan_us.append(ans.compute_us)
+                    plan = None
+                if t_out is not None:
+                    p["actual_exit_s"] = (t_out - log.epoch_ns) / NS
+                    if "planned_exit_s" in p:
+                        err = (p["actual_exit_s"] - p["planned_exit_s"]) / p["planned_T_s"]
+                        p["exit_error_pct"] = 100.0 * err
+                        errors_pct.append(100.0 * err)
+                if speeds:
+                    p["vmin"], p["vavg"] = min(speeds), statistics.fmean(speeds)
+                passes.append(p)
+        start = samples[0][0] if samples else 0
+        done = next((e.t_ns for e in events if e.kind == "done"), log.last_ns)
+        first = passes[0] if passes else {}
+        rows.append({
+            "id": spec.id,
+            "path": spec.path,
+            "vmin": min((p["vmin"] for p in passes if "vmin" in p), default=None),
+            "vavg": statistics.fmean([p["vavg"] for p in passes if "vavg" in p]) if any(
+                "vavg" in p for p in passes) else None,
+            "stops": _stops(samples, start, done),
+            "planned_exit_s": first.get("planned_exit_s"),
+            "actual_exit_s": first.get("actual_exit_s"),
+            "plan_us": first.get("plan_us"),
+            "passes": passes,
+        })
+    min_gap, collisions = gaps(log.truth)
+    vmins = [r["vmin"] for r in rows if r["vmin"] is not None]
+    vavgs = [r["vavg"] for r in rows if r["vavg"] is not None]
+    done_all = [e.t_ns for e in log.events if e.kind == "done"]
+    return {
+        "scenario": scenario.name,
+        "mode": mode,
+        "controller": scenario.spec.controller,
+        "seed": seed,
+        "vehicles": rows,
+        "summary": {
+            "vmin": min(vmins) if vmins else None,
+            "vavg": statistics.fmean(vavgs) if vavgs else None,
+            "exit_time_rmse_pct": math.sqrt(statistics.fmean([e * e for e in errors_pct]))
+            if errors_pct else None,
+            "stops": sum(r["stops"] for r in rows),
+            "collisions": collisions,
+            "min_gap_m": None if min_gap == math.inf else min_gap,
+            "plan_us_mean": statistics.fmean(plan_us) if plan_us else None,
+            "plan_us_max": max(plan_us) if plan_us else None,
+            "messages_recorded": log.messages,
+            "duration_s": ((max(done_all) if done_all else log.last_ns) - log.first_ns) / NS,
+            "completed": len({e.vehicle for e in log.events if e.kind == "done"}),
+        },
+    }
+

@@ -1,0 +1,165 @@
+"""Scenario files: which map, which vehicles where and when, which controller, which limits.
+
+A scenario (`scenarios/NAME.yaml`) is decoded with `minicity.config.load_file`, so a mistake is
+one line naming the file, the field and the reason (exit code 2). Times are seconds from the
+experiment's start, speeds m/s, distances m.
+
+Release: every vehicle enters its first control zone at `release_s` with speed `entry_speed`.
+To get there it waits at rest `stage_m` (+ the spacing to the vehicle released before it on the
+same path) before its path's first zone entry, and starts with the constant acceleration that
+reaches `entry_speed` over `stage_m`, then cruises: every car of a path starts together.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+import msgspec
+
+from mainframe.feasibility import Limits
+from mainframe.idm import IdmParams
+from mainframe.roadmap import RoadMap
+from mainframe.safety import Safety
+from minicity.config import load_file
+from minicity.errors import InputError
+from schemas.admin import FaultRule
+
+SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
+
+Controller = Literal["optimal", "baseline"]
+
+
+class LimitsSpec(msgspec.Struct, forbid_unknown_fields=True, frozen=True):
+    vmin: float = 0.15
+    vmax: float = 0.5
+    umin: float = -0.45
+    umax: float = 0.45
+
+
+class SafetySpec(msgspec.Struct, forbid_unknown_fields=True, frozen=True):
+    gamma: float = 0.07  # [m]
+    rho: float = 1.0  # [s]
+
+
+class IdmSpec(msgspec.Struct, forbid_unknown_fields=True, frozen=True):
+    v0: float = 0.5  # [m/s] desired speed outside control zones
+    T: float = 1.0  # noqa: N815 — [s] Treiber's symbol
+    s0: float = 0.07  # [m]
+    a: float = 0.45  # [m/s²]
+    b: float = 0.45  # [m/s²]
+
+
+class MocapSpec(msgspec.Struct, forbid_unknown_fields=True, frozen=True):
+    rate_hz: float = 100.0
+    noise_mm: float = 0.5
+    noise_deg: float = 0.1
+    latency_ms: float = 2.0
+
+
+class VehicleSpec(msgspec.Struct, forbid_unknown_fields=True):
+    id: str
+    path: str
+    release_s: float = 0.0
+    entry_speed: float = 0.4  # [m/s]
+    physical: bool = False  # a real car: its own CAN bus and the real mocap source
+    human: bool = False  # driven by a (scripted) human through a driver station
+    can_interface: str | None = None  # physical cars: e.g. socketcan
+    can_channel: str | None = None  # e.g. can0
+    passes: int = 1  # control-zone passes to record before it parks
+
+
+class ScenarioFile(msgspec.Struct, forbid_unknown_fields=True):
+    map: str
+    vehicles: list[VehicleSpec]
+    name: str = ""
+    description: str = ""
+    controller: Controller = "optimal"
+    duration_s: float = 60.0  # [s] hard limit of one run
+    runs: int = 1
+    stage_m: float = 1.0  # [m] acceleration run-up before the first zone entry
+    limits: LimitsSpec = LimitsSpec()
+    safety: SafetySpec = SafetySpec()
+    idm: IdmSpec = IdmSpec()
+    mocap: MocapSpec = MocapSpec()
+    faults: list[FaultRule] = []
+    variants: dict[str, dict[str, object]] = {}  # name → overrides, e.g. {baseline: {...}}
+
+
+class Scenario(msgspec.Struct, frozen=True):
+    """A checked scenario with its map loaded."""
+
+    name: str
+    source: str
+    spec: ScenarioFile
+    road: RoadMap
+
+    @property
+    def limits(self) -> Limits:
+        s = self.spec.limits
+        return Limits(s.vmin, s.vmax, s.umin, s.umax)
+
+    @property
+    def safety(self) -> Safety:
+        return Safety(self.spec.safety.gamma, self.spec.safety.rho)
+
+    @property
+    def idm(self) -> IdmParams:
+        i = self.spec.idm
+        return IdmParams(v0=i.v0, time_headway=i.T, s0=i.s0, a=i.a, b=i.b)
+
+
+def scenario_file(ref: str) -> Path:
+    """A scenario given by name (`roundabout`) or path."""
+    path = Path(ref)
+    if path.suffix in (".yaml", ".yml") or "/" in ref:
+        return path
+    return SCENARIO_DIR / f"{ref}.yaml"
+
+
+def load_scenario(ref: str, variant: str | None = None) -> Scenario:
+    """Load and check a scenario; `variant` applies one of its named overrides."""
+    from mainframe.mapfile import load_map
+
+    path = scenario_file(ref)
+    if not path.is_file():
+        raise InputError(ref, "", "no such scenario file")
+    spec = load_file(path, ScenarioFile)
+    source = str(path)
+    if variant:
+        if variant not in spec.variants:
+            raise InputError(source, "variants", f"no variant {variant!r} "
+                             f"(has: {', '.join(spec.variants) or 'none'})")
+        data = msgspec.to_builtins(spec)
+        data.update(spec.variants[variant])
+        spec = msgspec.convert(data, ScenarioFile)
+    road = load_map(spec.map)
+    _check(spec, road, source)
+    return Scenario(spec.name or path.stem, source, spec, road)
+
+
+def _check(spec: ScenarioFile, road: RoadMap, source: str) -> None:
+    seen: set[str] = set()
+    for i, v in enumerate(spec.vehicles):
+        where = f"vehicles[{i}]"
+        if v.id in seen:
+            raise InputError(source, f"{where}.id", f"duplicate vehicle id {v.id!r}")
+        seen.add(v.id)
+        if v.path not in road.paths:
+            raise InputError(source, f"{where}.path",
+                             f"no path {v.path!r} in map {road.name}")
+        if not any(v.path in z.paths for z in road.zones.values()):
+            raise InputError(source, f"{where}.path", f"path {v.path!r} is in no control zone")
+        if not spec.limits.vmin <= v.entry_speed <= spec.limits.vmax:
+            raise InputError(source, f"{where}.entry_speed",
+                             f"{v.entry_speed} is outside [vmin, vmax]")
+        if v.physical and not (v.can_interface and v.can_channel):
+            raise InputError(source, f"{where}", "a physical vehicle needs can_interface and "
+                             "can_channel")
+    try:
+        Limits(spec.limits.vmin, spec.limits.vmax, spec.limits.umin, spec.limits.umax)
+        Safety(spec.safety.gamma, spec.safety.rho)
+    except ValueError as exc:
+        raise InputError(source, "limits", str(exc)) from None
+    if spec.duration_s <= 0 or spec.runs < 1 or spec.stage_m <= 0:
+        raise InputError(source, "duration_s/runs/stage_m", "must be positive")

@@ -1,0 +1,144 @@
+"""The mainframe's view of every CAV at once: who follows whom, the zones' coordinators and
+baseline controllers. Pure; the mainframe process and the lockstep simulator both hold one.
+
+A CAV's leader is the nearest car ahead in its lane: on the same path, or on another path at a
+point both share (a merge, a shared exit) — found by projecting nearby cars onto the CAV's path.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Iterable
+
+from mainframe.baselines import Baseline, ZoneCar, baseline_for
+from mainframe.cav import CavCore, CavParams, Others
+from mainframe.coordinator import Coordinator, PlanAnswer, PlanQuery
+from mainframe.scenario import Scenario
+
+NS = 1_000_000_000
+LANE_HALF_WIDTH = 0.06  # [m] a car this close to a path is in its lane
+LOOK_AHEAD = 3.0  # [m] leaders further than this do not matter to IDM at these speeds
+REAR_OVERHANG = 0.0125  # [m] rear axle → rear bumper
+
+
+class World:
+    """All CAVs, coordinators and baselines of one run; thread-safe where threads meet."""
+
+    def __init__(self, scenario: Scenario, epoch_ns: int) -> None:
+        self.scenario = scenario
+        self.epoch_ns = epoch_ns
+        road = scenario.road
+        self.coordinators = {zid: Coordinator(z, scenario.limits, scenario.safety)
+                             for zid, z in road.zones.items()}
+        self.baselines: dict[str, Baseline] = {}
+        if scenario.spec.controller == "baseline":
+            self.baselines = {zid: baseline_for(road, z, scenario.idm)
+                              for zid, z in road.zones.items()}
+        self._zone_locks = {zid: threading.Lock() for zid in road.zones}
+        self._accel: dict[str, dict[str, float]] = {zid: {} for zid in road.zones}
+        self.cavs: dict[str, CavCore] = {}
+        self._build(epoch_ns)
+
+    def _build(self, epoch_ns: int) -> None:
+        """CAVs at their staging points, released on the scenario's schedule."""
+        sc = self.scenario
+        spec = sc.spec
+        by_path: dict[str, list] = {}
+        for v in spec.vehicles:
+            by_path.setdefault(v.path, []).append(v)
+        for path_id, vehicles in by_path.items():
+            vehicles.sort(key=lambda v: v.release_s)
+            first = vehicles[0]
+            path = sc.road.paths[path_id]
+            entry = min(z.paths[path_id].entry_s for z in sc.road.zones.values()
+                        if path_id in z.paths)
+            params0 = CavParams(controller=spec.controller, vmin=spec.limits.vmin,
+                                vmax=spec.limits.vmax)
+            for v in vehicles:
+                run_up = spec.stage_m + first.entry_speed * (v.release_s - first.release_s)
+                stage_s = path.wrap(entry - params0.front_offset - run_up)
+                start_s = first.release_s - 2.0 * spec.stage_m / first.entry_speed
+                params = CavParams(controller=spec.controller, vmin=spec.limits.vmin,
+                                   vmax=spec.limits.vmax, passes=v.passes)
+                self.cavs[v.id] = CavCore(
+                    v.id, path_id, sc.road, sc.idm, params, epoch_ns=epoch_ns,
+                    start_ns=epoch_ns + int(start_s * NS),
+                    release_ns=epoch_ns + int(v.release_s * NS),
+                    entry_speed=first.entry_speed, stage_s=stage_s, s=stage_s,
+                )
+
+    @property
+    def first_start_s(self) -> float:
+        """[s] relative to the epoch: when the first car starts (negative: before t = 0)."""
+        return min((c.start_ns - self.epoch_ns) / NS for c in self.cavs.values())
+
+    # --- what a CAV asks of the world ---------------------------------------------------
+    def others(self, plan: object = None) -> Others:
+        return Others(self.leader, plan or self.plan, self.exit, self.baseline_accel)
+
+    def leader(self, cav: CavCore) -> tuple[float, float]:
+        """(net gap [m], leader speed [m/s]) of the nearest car ahead in `cav`'s lane."""
+        best, v_lead = math.inf, 0.0
+        path = cav.path
+        front = cav.s + cav.params.front_offset
+        for other in self.cavs.values():
+            if other is cav or not other.pose_ns:
+                continue
+            if other.path_id == cav.path_id:
+                s_other = other.s
+            else:
+                if math.hypot(other.x - cav.x, other.y - cav.y) > LOOK_AHEAD:
+                    continue
+                pr = path.project(other.x, other.y, other.yaw, hint=cav.s,
+                                  window=(0.1, LOOK_AHEAD))
+                if pr.distance > LANE_HALF_WIDTH or abs(pr.heading_error) > 0.6:
+                    continue
+                s_other = pr.s
+            gap = path.delta(front, s_other - REAR_OVERHANG) if path.closed else (
+                s_other - REAR_OVERHANG - front)
+            if 0.0 <= gap + 0.05 and gap < best and gap < LOOK_AHEAD:
+                best, v_lead = max(gap, 0.0), other.v
+        return best, v_lead
+
+    def plan(self, zone: str, query: PlanQuery) -> tuple[PlanAnswer, float]:
+        """Plan in-process under the zone's lock; (answer, compute time in µs)."""
+        with self._zone_locks[zone]:
+            t = time.perf_counter()
+            try:
+                answer = self.coordinators[zone].plan(query)
+            except ValueError as exc:  # out of FCFS order, already held: no plan, say why
+                answer = PlanAnswer(query.vehicle, query.path, False, query.t0, 0.0, 0.0, 0.0,
+                                    0.0, 0.0, "order", str(exc))
+            return answer, (time.perf_counter() - t) * 1e6
+
+    def exit(self, zone: str, vehicle: str) -> None:
+        with self._zone_locks[zone]:
+            self.coordinators[zone].exit(vehicle)
+
+    def baseline_accel(self, zone: str, vehicle: str) -> float | None:
+        with self._zone_locks[zone]:
+            return self._accel[zone].get(vehicle)
+
+    def step_baselines(self) -> None:
+        """One step of every zone's baseline controller over the cars near it."""
+        for zid, ctrl in self.baselines.items():
+            zone = self.scenario.road.zones[zid]
+            cars = list(self._zone_cars(zid, zone.paths))
+            accel = ctrl.step(cars) if cars else {}
+            with self._zone_locks[zid]:
+                self._accel[zid] = accel
+
+    def _zone_cars(self, zid: str, paths: Iterable[str]) -> Iterable[ZoneCar]:
+        paths = set(paths)
+        for cav in self.cavs.values():
+            z = cav.zone
+            if cav.path_id not in paths or z is None or z.zone != zid or not cav.pose_ns:
+                continue
+            s_local = -cav.ahead(z.entry)
+            gap, v_lead = self.leader(cav)
+            yield ZoneCar(cav.id, cav.path_id, s_local, cav.v, gap, v_lead, cav.params.length)
+
+    def done(self) -> bool:
+        return all(c.mode == "parked" for c in self.cavs.values())

@@ -1,0 +1,283 @@
+"""`minicity run SCENARIO --out DIR [--mode hil|sim] [--seed N] [--runs K]`: an experiment.
+
+hil (default): every part its own OS process on a private loopback network — a router, the
+recorder, the mocap bridge, one emulator (virtual cars) and one agent per car, the mainframe.
+The runner waits until all are alive, starts each run by fixing its epoch (the cars then start
+on the scenario's schedule), shows progress, and tears everything down at the end, on Ctrl-C,
+or when a process dies (reported with its exit code and stderr tail; the run is e-stopped).
+sim: the same cores stepped in lockstep in this process, faster than real time.
+Either way DIR gets run.mcap (every run), results.json, the plots, and a table is printed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import signal
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from mainframe.plots import plot_all
+from mainframe.results import compute, read_log
+from mainframe.scenario import Scenario, load_scenario
+from mainframe.world import World
+from minicity.errors import InputError, MinicityError
+from minicity.link import Link
+from minicity.localnet import LocalNet
+from minicity.mcaplog import McapLog
+from minicity.shell import setup_logging
+from minicity.sim import EPOCH_NS, Sim
+from minicity.supervisor import Child, ProcessGroup, minicity_argv
+from schemas.keys import ESTOP, MAINFRAME_STATUS, RUN_CONTROL, Keys
+from schemas.mainframe import MainframeStatus, RunControl
+from schemas.vehicle import EStop
+from vehicle_agent.bus import open_car_bus
+
+log = logging.getLogger("minicity.run")
+NS = 1_000_000_000
+LEAD_S = 1.5  # [s] between the start command and the first car's start
+
+
+class RunFailedError(MinicityError):
+    """A process died or the safety monitor stopped the run."""
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("scenario", help="scenario name (scenarios/NAME.yaml) or file")
+    parser.add_argument("--out", required=True, help="directory for run.mcap, results, plots")
+    parser.add_argument("--mode", choices=["hil", "sim"], default="hil")
+    parser.add_argument("--seed", type=int, default=1, help="first seed (run k uses seed + k)")
+    parser.add_argument("--runs", type=int, help="number of runs (default: the scenario's)")
+    parser.add_argument("--variant", help="one of the scenario's variants (e.g. baseline)")
+    parser.add_argument("--no-plots", action="store_true")
+
+
+def run(args: argparse.Namespace) -> int:
+    setup_logging()
+    scenario = load_scenario(args.scenario, args.variant)
+    runs = args.runs or scenario.spec.runs
+    if runs < 1:
+        raise InputError("--runs", "", f"must be ≥ 1, got {runs}")
+    seeds = [args.seed + k for k in range(runs)]
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    mcap = out / "run.mcap"
+    _raise_on_sigterm()
+    try:
+        if args.mode == "sim":
+            windows = _run_sim(scenario, seeds, mcap)
+        else:
+            windows = _run_hil(scenario, seeds, out, mcap, args.variant)
+    except RunFailedError as exc:
+        print(f"minicity run: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("minicity run: interrupted; every process stopped", file=sys.stderr)
+        return 130
+    results = [compute(scenario, read_log(mcap, "minicity", a, b), args.mode, seed)
+               for seed, (a, b) in zip(seeds, windows, strict=True)]
+    report = _aggregate(results)
+    (out / "results.json").write_text(json.dumps(report, indent=2))
+    if not args.no_plots:
+        plot_all(scenario, mcap, windows, results, out)
+    print(table(report))
+    print(f"\nwrote {out / 'results.json'}, {mcap}" + ("" if args.no_plots else ", plots"))
+    return 0
+
+
+def _raise_on_sigterm() -> None:
+    def on_term(_sig: int, _frame: object) -> None:
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, on_term)
+
+
+# --- sim --------------------------------------------------------------------------------------
+def _run_sim(scenario: Scenario, seeds: list[int], mcap: Path) -> list[tuple[int, int]]:
+    windows = []
+    with McapLog(mcap, Keys("minicity"), metadata={"mode": "sim"}) as log_file:
+        for k, seed in enumerate(seeds):
+            epoch = EPOCH_NS + k * 3600 * NS  # runs an hour apart on the virtual clock
+            t = time.perf_counter()
+            sim = Sim(scenario, seed, log_file, run=k + 1, epoch_ns=epoch)
+            sim.run()
+            windows.append((sim.t0 - NS, epoch + int(scenario.spec.duration_s * NS) + 5 * NS))
+            log.info("sim run %d/%d (seed %d): %.1f s of wall time", k + 1, len(seeds), seed,
+                     time.perf_counter() - t)
+    return windows
+
+
+# --- hil --------------------------------------------------------------------------------------
+def _run_hil(scenario: Scenario, seeds: list[int], out: Path, mcap: Path,
+             variant: str | None) -> list[tuple[int, int]]:
+    for v in scenario.spec.vehicles:  # a physical car's bus must be there: fail fast
+        if v.physical:
+            open_car_bus(v.id, v.can_interface, v.can_channel).shutdown()
+    windows = []
+    logs = out / "logs"
+    with LocalNet(logs, prefix="minicity") as net:
+        recorder = net.spawn("recorder", "record", str(mcap), "--id", "rec", expected_exit=False)
+        with Link(net.client_config, "runner", "main", follow_faults=False) as link:
+            _wait_alive(link, {("recorder", "rec")}, [recorder], 20)
+            for k, seed in enumerate(seeds):
+                windows.append(_hil_run(net, link, scenario, k + 1, seed, logs, variant,
+                                        len(seeds)))
+        recorder.popen.send_signal(signal.SIGINT)
+        net.group.wait(recorder, 60)
+    return windows
+
+
+def _hil_run(net: LocalNet, link: Link, scenario: Scenario, k: int, seed: int, logs: Path,
+             variant: str | None, total: int) -> tuple[int, int]:
+    spec = scenario.spec
+    world = World(scenario, 0)  # where each car waits (the mainframe computes the same)
+    mocap_cfg = logs / f"mocap-run{k}.json"
+    m = spec.mocap
+    mocap_cfg.write_text(json.dumps({
+        "bodies": [{"id": f"car{v.id}"} for v in spec.vehicles if not v.physical],
+        "rate_hz": m.rate_hz,
+        "emulation": {"noise": {"position_mm": m.noise_mm, "yaw_deg": m.noise_deg},
+                      "latency_ms": m.latency_ms, "seed": seed},
+    }))
+    t_from = time.time_ns()
+    with ProcessGroup(logs / f"run{k}", env=net.env) as group:
+        want = {("mocap", "mocap"), ("mainframe", "main")}
+        children = [group.spawn("mocap", minicity_argv("mocap", str(mocap_cfg), "--id", "mocap"))]
+        for i, v in enumerate(spec.vehicles):
+            cav = world.cavs[v.id]
+            if not v.physical:
+                children.append(group.spawn(f"emulator{v.id}", minicity_argv(
+                    "emulator", "--car", v.id, "--map", scenario.road.source, "--path", v.path,
+                    "--s", f"{cav.stage_s:.6f}", "--seed", str(seed * 1000 + i))))
+                want.add(("emulator", v.id))
+            bus = ["--can-interface", v.can_interface, "--can-channel", v.can_channel] \
+                if v.physical and v.can_interface and v.can_channel else []
+            children.append(group.spawn(f"agent{v.id}", minicity_argv(
+                "agent", "--car", v.id, "--map", scenario.road.source, *bus)))
+            want.add(("agent", v.id))
+        mf_args = ["--truth"] + (["--variant", variant] if variant else [])
+        children.append(group.spawn("mainframe", minicity_argv(
+            "mainframe", scenario.source, *mf_args)))
+        _wait_alive(link, want, children, 60)
+        epoch = time.time_ns() + int((LEAD_S - world.first_start_s) * NS)
+        control = link.publisher(RUN_CONTROL)
+        estop = link.publisher(ESTOP)
+        status: list[MainframeStatus] = []
+        link.subscribe(MAINFRAME_STATUS, status.append)
+        control.wait_matched(5)
+        control.put(RunControl(control.header(), "start", k, seed, epoch))
+        try:
+            _progress(scenario, epoch, status, children, k, total)
+        except RunFailedError:
+            estop.put(EStop(estop.header(), True, "runner: run failed"))
+            raise
+        finally:
+            control.put(RunControl(control.header(), "stop", k, seed, epoch))
+    return t_from, time.time_ns()
+
+
+def _wait_alive(link: Link, want: set[tuple[str, str]], children: list[Child],
+                timeout_s: float) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not want <= link.alive():
+        _check_children(children)
+        if time.monotonic() > deadline:
+            missing = ", ".join(f"{k}/{i}" for k, i in sorted(want - link.alive()))
+            raise RunFailedError(f"not alive after {timeout_s:.0f} s: {missing}")
+        time.sleep(0.1)
+
+
+def _check_children(children: list[Child]) -> None:
+    for c in children:
+        rc = c.returncode()
+        if rc is not None:
+            raise RunFailedError(f"{c.name} exited with code {rc}:\n{c.stderr_tail()}")
+
+
+def _progress(scenario: Scenario, epoch: int, status: list[MainframeStatus],
+              children: list[Child], k: int, total: int) -> None:
+    """Until every CAV is done (or the duration is up): a progress line from the mainframe."""
+    deadline = epoch + int(scenario.spec.duration_s * NS)
+    tty = sys.stderr.isatty()
+    last_line = 0.0
+    done_since: float | None = None
+    n = len(scenario.spec.vehicles)
+    while time.time_ns() < deadline:
+        _check_children(children)
+        st = status[-1] if status else None
+        if st is not None and st.stopped:
+            raise RunFailedError(f"run {k} stopped by the safety monitor: {st.reason}")
+        if st is not None and st.done >= st.total:
+            done_since = done_since or time.monotonic()
+            if time.monotonic() - done_since > 1.0:
+                break
+        if st is not None and (tty or time.monotonic() - last_line > 5.0):
+            last_line = time.monotonic()
+            zones = " ".join(f"{z}:{c}" for z, c in sorted(st.zones.items())) or "-"
+            line = (f"run {k}/{total} t={st.t_s:6.1f} s  in zones {zones}  plans {st.plans}  "
+                    f"done {st.done}/{n}")
+            print(("\r" + line + "   ") if tty else line, end="" if tty else "\n",
+                  file=sys.stderr, flush=True)
+        time.sleep(0.2)
+    if tty:
+        print(file=sys.stderr)
+
+
+# --- results ----------------------------------------------------------------------------------
+def _aggregate(results: list[dict[str, Any]]) -> dict[str, Any]:
+    if len(results) == 1:
+        return results[0]
+    first = results[0]
+    summaries = [r["summary"] for r in results]
+
+    def values(key: str) -> list[float]:
+        return [s[key] for s in summaries if s.get(key) is not None]
+
+    def rms(vals: list[float]) -> float | None:
+        return (sum(v * v for v in vals) / len(vals)) ** 0.5 if vals else None
+
+    summary = {
+        "vmin": min(values("vmin"), default=None),
+        "vavg": sum(values("vavg")) / len(values("vavg")) if values("vavg") else None,
+        "exit_time_rmse_pct": rms(values("exit_time_rmse_pct")),
+        "stops": sum(values("stops")),
+        "collisions": sum(values("collisions")),
+        "min_gap_m": min(values("min_gap_m"), default=None),
+        "plan_us_mean": sum(values("plan_us_mean")) / len(values("plan_us_mean"))
+        if values("plan_us_mean") else None,
+        "plan_us_max": max(values("plan_us_max"), default=None),
+        "messages_recorded": sum(values("messages_recorded")),
+        "duration_s": sum(values("duration_s")),
+        "completed": sum(values("completed")),
+    }
+    return {
+        "scenario": first["scenario"], "mode": first["mode"], "controller": first["controller"],
+        "seed": first["seed"], "seeds": [r["seed"] for r in results],
+        "vehicles": [{**v, "seed": r["seed"]} for r in results for v in r["vehicles"]],
+        "summary": summary,
+        "runs": [{"seed": r["seed"], "summary": r["summary"]} for r in results],
+    }
+
+
+def table(report: dict[str, Any]) -> str:
+    """The paper's Table 1, one row per run, plus what the paper does not report."""
+    runs = report.get("runs") or [{"seed": report["seed"], "summary": report["summary"]}]
+
+    def f(x: Any, spec: str) -> str:
+        return "-" if x is None else format(x, spec)
+
+    head = (f"{report['scenario']} ({report['mode']}, {report['controller']})\n"
+            f"{'run':>4} {'seed':>5} {'vmin m/s':>9} {'vavg m/s':>9} {'exit RMSE %':>12} "
+            f"{'stops':>6} {'collisions':>11} {'min gap m':>10} {'plan µs mean/max':>17}")
+    rows = []
+    for i, r in enumerate(runs, 1):
+        s = r["summary"]
+        rows.append(f"{i:>4} {r['seed']:>5} {f(s['vmin'], '.3f'):>9} {f(s['vavg'], '.3f'):>9} "
+                    f"{f(s['exit_time_rmse_pct'], '.2f'):>12} {s['stops']:>6} "
+                    f"{s['collisions']:>11} {f(s['min_gap_m'], '.3f'):>10} "
+                    f"{f(s['plan_us_mean'], '.0f'):>8}/{f(s['plan_us_max'], '.0f'):<8}")
+    return "\n".join([head, *rows])
+

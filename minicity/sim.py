@@ -1,0 +1,163 @@
+"""`minicity run … --mode sim`: every part of a run stepped in lockstep on a virtual clock.
+
+The same cores as in `hil` — CAV mode machines, coordinators and planner, baselines, the agents'
+onboard cores, the motor/servo/body emulators, the mocap camera model — in one process, faster
+than real time. They talk through the same messages (references are built and encoded as in
+the mainframe, commands become the same CAN frames) and the log is the same kind of MCAP file,
+so one results module reads both modes.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from dataclasses import dataclass
+from typing import Literal
+
+from mainframe.cav import NS, Event
+from mainframe.messages import event_message, reference_message
+from mainframe.scenario import Scenario
+from mainframe.world import World
+from minicity.mcaplog import McapLog
+from mocap_bridge.camera import EmulatedCamera, TruthState, follow_truth
+from mocap_bridge.config import Emulation, Noise
+from mocap_bridge.observation import quaternion_yaw
+from schemas import codec
+from schemas.header import Header
+from schemas.keys import REFERENCE, RUN_CONTROL, TRUTH, ZONE_EVENT
+from schemas.mainframe import RunControl
+from schemas.vehicle import MocapPose, TruthPose
+from vehicle_agent.body import Body
+from vehicle_agent.hardware import VirtualCar
+from vehicle_agent.onboard import AgentCore, command_frames, take_frame
+
+PHYSICS_DT_NS = 5_000_000  # 200 Hz
+CONTROL_PERIOD_NS = 20_000_000  # the agents' 50 Hz
+TRUTH_PERIOD_NS = 10_000_000  # 100 Hz, as the emulators publish it
+BASELINE_PERIOD_NS = 50_000_000
+EPOCH_NS = 1_800_000_000 * NS  # the virtual clock's t = 0 (a fixed date: runs repeat exactly)
+
+
+@dataclass(slots=True)
+class SimCar:
+    id: str
+    body: str
+    hardware: VirtualCar
+    agent: AgentCore
+    last_control_ns: int = 0
+    counter: int = 0
+
+
+class Sim:
+    """One run of a scenario, logged to `log`; `run()` returns the mainframe's events."""
+
+    def __init__(self, scenario: Scenario, seed: int, log: McapLog, run: int = 1,
+                 epoch_ns: int = EPOCH_NS) -> None:
+        self.scenario = scenario
+        self.seed = seed
+        self.run_number = run
+        self.epoch_ns = epoch_ns
+        self.keys = log.keys
+        lead = 2.0  # [s] before the first start, so the agents know their poses
+        self.world = World(scenario, epoch_ns)
+        self.t0 = epoch_ns + int((self.world.first_start_s - lead) * NS)
+        self.cars: dict[str, SimCar] = {}
+        road = scenario.road
+        for cav in self.world.cavs.values():
+            pose = road.paths[cav.path_id].pose(cav.stage_s)
+            body = Body(x=pose.x, y=pose.y, yaw=pose.heading,
+                        rng=random.Random(f"body:{seed}:{cav.id}"))
+            self.cars[cav.id] = SimCar(cav.id, f"car{cav.id}", VirtualCar(body=body),
+                                       AgentCore(road, cav.id))
+        m = scenario.spec.mocap
+        emu = Emulation(noise=Noise(m.noise_mm, m.noise_deg), latency_ms=m.latency_ms, seed=seed)
+        self.camera = EmulatedCamera([c.body for c in self.cars.values()], m.rate_hz, emu,
+                                     self.t0)
+        self._truth: dict[str, TruthState] = {}
+        self.log = log
+        self._seq = 0
+        self._logged: dict[str, int] = {}
+
+    def _header(self, source: str, now_ns: int) -> Header:
+        self._seq += 1
+        return Header(source, self._seq, now_ns)
+
+    def run(self) -> list[Event]:
+        """Step until every CAV is done (and 2 s more) or the scenario's duration is up."""
+        end = self.epoch_ns + int(self.scenario.spec.duration_s * NS)
+        now = self.t0
+        next_truth = now
+        next_baseline = now
+        done_at: int | None = None
+        others = self.world.others()
+        self._control_message("start", now)
+        while now < end:
+            now += PHYSICS_DT_NS
+            t_s = now / NS
+            for car in self.cars.values():
+                hw = car.hardware
+                hw.step(PHYSICS_DT_NS / NS, t_s)
+                for frame in hw.due_frames(t_s):
+                    take_frame(car.agent, frame, hw.params.vesc_id, now)
+            if now >= next_truth:
+                next_truth += TRUTH_PERIOD_NS
+                self._publish_truth(now)
+            if self.world.baselines and now >= next_baseline:
+                next_baseline += BASELINE_PERIOD_NS
+                self.world.step_baselines()
+            for obs in self.camera.step(now, self._truth):
+                car = self.cars[obs.body.removeprefix("car")]
+                yaw = quaternion_yaw(obs.qx, obs.qy, obs.qz, obs.qw)
+                car.agent.on_pose(MocapPose(self._header("mocap/sim", now), car.body,
+                                            obs.frame, obs.capture_ns, obs.x, obs.y, obs.z,
+                                            obs.qx, obs.qy, obs.qz, obs.qw))
+                cav = self.world.cavs[car.id]
+                cav.on_pose(obs.x, obs.y, yaw, obs.capture_ns)
+                ref = cav.step(now, others)
+                if ref is not None:
+                    msg = reference_message(ref, self._header("mainframe/sim", now), now)
+                    car.agent.on_reference(msg)
+                    self.log.write(self.keys.key(REFERENCE, car=car.id), codec.encode(msg),
+                                   now)
+                if now - car.last_control_ns >= CONTROL_PERIOD_NS * 3 // 4:
+                    self._control(car, now)
+            for car in self.cars.values():  # the agents' deadline steps (no pose)
+                if now - car.last_control_ns >= CONTROL_PERIOD_NS * 3 // 2:
+                    self._control(car, now)
+            self._log_events(now)
+            if done_at is None and self.world.done():
+                done_at = now
+            if done_at is not None and now - done_at > 2 * NS:
+                break
+        self._control_message("stop", now)
+        return [e for c in self.world.cavs.values() for e in c.events]
+
+    def _control_message(self, command: Literal["start", "stop"], now: int) -> None:
+        msg = RunControl(self._header("runner/sim", now), command, self.run_number, self.seed,
+                         self.epoch_ns)
+        self.log.write(self.keys.key(RUN_CONTROL), codec.encode(msg), now)
+
+    def _log_events(self, now: int) -> None:
+        for cav in self.world.cavs.values():
+            while len(cav.events) > self._logged.get(cav.id, 0):
+                event = cav.events[self._logged.get(cav.id, 0)]
+                self._logged[cav.id] = self._logged.get(cav.id, 0) + 1
+                msg = event_message(event, self._header("mainframe/sim", now), cav.path_id,
+                                    self.epoch_ns)
+                self.log.write(self.keys.key(ZONE_EVENT), codec.encode(msg), now)
+
+    def _control(self, car: SimCar, now: int) -> None:
+        car.last_control_ns = now
+        car.counter += 1
+        cmd = car.agent.step(now)
+        for frame in command_frames(cmd, car.hardware.params.vesc_id, car.counter):
+            car.hardware.receive(frame, now / NS)
+
+    def _publish_truth(self, now: int) -> None:
+        for car in self.cars.values():
+            b = car.hardware.body
+            self._truth[car.body] = follow_truth(self._truth.get(car.body), b.x, b.y, 0.0,
+                                                 b.yaw, b.v, now)
+            msg = TruthPose(self._header(f"emulator/{car.id}", now), car.body, b.x, b.y,
+                            math.remainder(b.yaw, math.tau), v=b.v)
+            self.log.write(self.keys.key(TRUTH, body=car.body), codec.encode(msg), now)

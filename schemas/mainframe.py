@@ -1,0 +1,76 @@
+"""Messages of the mainframe and the experiment runner: plans, zone events, run control."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import msgspec
+
+from schemas.header import Header, Ident, NonNeg, Real, TimeNs
+
+
+class PlanQueryMsg(msgspec.Struct):
+    """A CAV asks its zone's coordinator for a plan, entering at t0 with speed v0."""
+
+    vehicle: Ident
+    path: Ident
+    t0_ns: TimeNs
+    v0: NonNeg  # [m/s]
+    length: NonNeg = 0.1  # [m]
+
+
+class PlanAnswerMsg(msgspec.Struct):
+    """p(τ) = aτ³ + bτ² + cτ + d of the front bumper from the zone entry, τ = t − t0; or why
+    there is none. `binding` names the constraint that fixed the exit time."""
+
+    vehicle: str
+    path: str
+    feasible: bool
+    t0_ns: int
+    tf_ns: int
+    a: float
+    b: float
+    c: float
+    d: float
+    binding: str
+    reason: str = ""
+    compute_us: float = 0.0
+
+
+class ZoneEvent(msgspec.Struct):
+    """What the results are made of: a plan (or none), a zone entry or exit, a CAV done."""
+
+    header: Header
+    kind: Literal["plan", "no_plan", "entry", "exit", "done"]
+    vehicle: str
+    zone: str
+    path: str
+    t_ns: TimeNs
+    v: Real = 0.0  # [m/s] at the event (plans: the entry speed planned with)
+    plan: PlanAnswerMsg | None = None
+
+
+class MainframeStatus(msgspec.Struct):
+    """The mainframe's progress, at 2 Hz: for the runner's progress bar and the log."""
+
+    header: Header
+    run: int
+    t_s: Real  # [s] since the run's epoch
+    modes: dict[str, int]  # mode → number of CAVs
+    zones: dict[str, int]  # zone → CAVs in it
+    plans: int
+    done: int
+    total: int
+    stopped: bool = False
+    reason: str = ""  # why the run was stopped (safety monitor)
+
+
+class RunControl(msgspec.Struct):
+    """The runner starts or stops a run; the mainframe acts on it."""
+
+    header: Header
+    command: Literal["start", "stop"]
+    run: int
+    seed: int
+    epoch_ns: TimeNs  # the run's t = 0
+    reason: str = ""
