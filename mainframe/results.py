@@ -1,7 +1,8 @@
 """A run's results, computed from its MCAP log alone: ground truth and the mainframe's events.
 
 Both modes write the same log, so `hil` and `sim` are measured by the same code. Per vehicle
-and zone pass: minimum and mean speed inside the control zone, the planned exit time (the
+and zone pass: minimum and mean speed inside the control zone (a vehicle's vavg is the mean
+over all the time it spent in control zones), the planned exit time (the
 coordinator's tf) against the achieved one (when the ground-truth front bumper crossed the zone
 exit), plan compute time; over the run: stops (a speed falling below 0.02 m/s after moving),
 collisions and the minimum gap between car bodies (oriented rectangles), all from truth.
@@ -189,6 +190,7 @@ def compute(scenario: Scenario, log: RunLog, mode: str, seed: int) -> dict[str, 
         events = sorted(by_vehicle.get(spec.id, []), key=lambda e: e.t_ns)
         path = road.paths[spec.path]
         passes = []
+        zone_speeds: list[float] = []  # every pass's samples: a time-weighted mean
         plan = None
         for e in events:
             if e.kind == "plan" and e.plan is not None and e.plan.feasible:
@@ -198,6 +200,7 @@ def compute(scenario: Scenario, log: RunLog, mode: str, seed: int) -> dict[str, 
                 t_in = _crossing(samples, path, zp.entry_s, e.t_ns - 2 * NS) or e.t_ns
                 t_out = _crossing(samples, path, path.wrap(zp.entry_s + zp.length), t_in)
                 speeds = [v for t, *_, v in samples if t_out and t_in <= t <= t_out]
+                zone_speeds.extend(speeds)
                 p = {"zone": e.zone, "entry_s": (t_in - log.epoch_ns) / NS}
                 if plan is not None and plan.plan is not None and plan.zone == e.zone:
                     ans = plan.plan
@@ -226,8 +229,7 @@ def compute(scenario: Scenario, log: RunLog, mode: str, seed: int) -> dict[str, 
             "id": spec.id,
             "path": spec.path,
             "vmin": min((p["vmin"] for p in passes if "vmin" in p), default=None),
-            "vavg": statistics.fmean([p["vavg"] for p in passes if "vavg" in p]) if any(
-                "vavg" in p for p in passes) else None,
+            "vavg": statistics.fmean(zone_speeds) if zone_speeds else None,
             "stops": _stops(samples, start, done),
             "planned_exit_s": first.get("planned_exit_s"),
             "actual_exit_s": first.get("actual_exit_s"),

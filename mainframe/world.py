@@ -16,6 +16,7 @@ from mainframe.baselines import Baseline, ZoneCar, baseline_for
 from mainframe.cav import CavCore, CavParams, Others
 from mainframe.coordinator import Coordinator, PlanAnswer, PlanQuery
 from mainframe.scenario import Scenario
+from minicity.errors import InputError
 
 NS = 1_000_000_000
 LANE_HALF_WIDTH = 0.06  # [m] a car this close to a path is in its lane
@@ -42,28 +43,35 @@ class World:
         self._build(epoch_ns)
 
     def _build(self, epoch_ns: int) -> None:
-        """CAVs at their staging points, released on the scenario's schedule."""
+        """CAVs at their staging points, released on the scenario's schedule.
+
+        Cars that start in the same lane (their paths' first segment) queue there in release
+        order: the first waits `stage_m` before its first zone entry, each later one further
+        back by the distance the first covers at its entry speed until the later release;
+        they all start together, so each reaches the entry at its own release time.
+        """
         sc = self.scenario
         spec = sc.spec
-        by_path: dict[str, list] = {}
+        lanes: dict[str, list] = {}
         for v in spec.vehicles:
-            by_path.setdefault(v.path, []).append(v)
-        for path_id, vehicles in by_path.items():
+            lanes.setdefault(sc.road.paths[v.path].segments[0].id, []).append(v)
+        for vehicles in lanes.values():
             vehicles.sort(key=lambda v: v.release_s)
             first = vehicles[0]
-            path = sc.road.paths[path_id]
-            entry = min(z.paths[path_id].entry_s for z in sc.road.zones.values()
-                        if path_id in z.paths)
-            params0 = CavParams(controller=spec.controller, vmin=spec.limits.vmin,
-                                vmax=spec.limits.vmax)
+            start_s = first.release_s - 2.0 * spec.stage_m / first.entry_speed
             for v in vehicles:
-                run_up = spec.stage_m + first.entry_speed * (v.release_s - first.release_s)
-                stage_s = path.wrap(entry - params0.front_offset - run_up)
-                start_s = first.release_s - 2.0 * spec.stage_m / first.entry_speed
+                path = sc.road.paths[v.path]
+                entry = min(z.paths[v.path].entry_s for z in sc.road.zones.values()
+                            if v.path in z.paths)
                 params = CavParams(controller=spec.controller, vmin=spec.limits.vmin,
                                    vmax=spec.limits.vmax, passes=v.passes)
+                run_up = spec.stage_m + first.entry_speed * (v.release_s - first.release_s)
+                stage_s = path.wrap(entry - params.front_offset - run_up)
+                if not path.closed and stage_s < 0.0:
+                    raise InputError(sc.source, f"vehicles[{v.id}]", f"needs {-stage_s:.2f} m "
+                                     f"more road before its first zone on path {v.path}")
                 self.cavs[v.id] = CavCore(
-                    v.id, path_id, sc.road, sc.idm, params, epoch_ns=epoch_ns,
+                    v.id, v.path, sc.road, sc.idm, params, epoch_ns=epoch_ns,
                     start_ns=epoch_ns + int(start_s * NS),
                     release_ns=epoch_ns + int(v.release_s * NS),
                     entry_speed=first.entry_speed, stage_s=stage_s, s=stage_s,

@@ -120,13 +120,13 @@ def test_window_bounds_the_answer() -> None:
 
 
 def test_open_path_extends_along_its_end_tangents() -> None:
-    p = load_map("intersection").paths["SN"]  # starts at (0.15, -4.1) heading north
-    pr = p.project(0.2, -4.4, math.pi / 2)
+    p = load_map("intersection").paths["SN"]  # starts at (0.15, -7.1) heading north
+    pr = p.project(0.2, -7.4, math.pi / 2)
     assert pr.s == pytest.approx(-0.3) and pr.offset == pytest.approx(-0.05)
     end = p.pose(p.length)
     pr = p.project(end.x, end.y + 0.25, math.pi / 2)
     assert pr.s == pytest.approx(p.length + 0.25)
-    assert p.pose(-0.3).y == pytest.approx(-4.4)
+    assert p.pose(-0.3).y == pytest.approx(-7.4)
 
 
 def test_offset_sign_is_positive_to_the_left() -> None:
@@ -187,7 +187,7 @@ def test_intersection_conflicts_counted_by_hand() -> None:
     assert cross_at == {(sx * 0.15, sy * 0.15): 1 for sx in (-1, 1) for sy in (-1, 1)} | {
         (0.15, 0.0): 3, (-0.15, 0.0): 3, (0.0, 0.15): 3, (0.0, -0.15): 3}
     sn = zone.paths["SN"]
-    assert sn.entry_s == pytest.approx(0.5)  # 3 m before the diverge at the box edge
+    assert sn.entry_s == pytest.approx(3.5)  # 3 m before the diverge at the box edge
     assert sn.stop_line == pytest.approx(sn.merging_zone[0])
     assert {zp.sign for zp in zone.paths.values()} == {"stop"}
 

@@ -17,26 +17,26 @@ segments:
   ring_c:      {after: ring_b, radius: 0.6, angle: 90}                   # 150° to 240°
   # ego path
   e_entry:     {before: ring_a, radius: 0.3, angle: -60}
-  e_approach:  {before: e_entry, length: 2.0}
+  e_approach:  {before: e_entry, length: 7.0}
   e_exit:      {after: ring_b, radius: 0.3, angle: -60}
   e_link1:     {after: e_exit, length: 3.420577}                        # to the box, x -4.2
   e_cross:     {after: e_link1, length: 0.6}                            # the box, to x -4.8
   e_link2:     {after: e_cross, length: 4.2}
-  e_merge_out: {after: e_link2, length: 1.5}                            # shared with M
+  e_merge_out: {after: e_link2, length: 4.0}                            # shared with M
   # roundabout side path: in from the north, out to the south
   rn_entry:    {before: ring_b, radius: 0.3, angle: -60}
-  rn_approach: {before: rn_entry, length: 3.5}
+  rn_approach: {before: rn_entry, length: 7.0}
   rn_exit:     {after: ring_c, radius: 0.3, angle: -60}
-  rn_leave:    {after: rn_exit, length: 2.0}
+  rn_leave:    {after: rn_exit, length: 3.5}
   # intersection side paths: approach segments end at the box (the four-way stop queue
   # takes a car when it enters the segment that leads to its stop line)
-  is_in:       {start: [-4.35, -3.5, 90], length: 3.5}
-  is_out:      {after: is_in, length: 1.5}
-  in_in:       {start: [-4.65, 3.8, -90], length: 3.5}
-  in_out:      {after: in_in, length: 1.5}
+  is_in:       {start: [-4.35, -6.5, 90], length: 6.5}
+  is_out:      {after: is_in, length: 3.5}
+  in_in:       {start: [-4.65, 6.8, -90], length: 6.5}
+  in_out:      {after: in_in, length: 3.5}
   # on-ramp
-  m_merge:     {before: e_merge_out, radius: 1.0, angle: -30}
-  m_in:        {before: m_merge, length: 3.0}
+  m_merge:     {before: e_merge_out, radius: 1.0, angle: -60}
+  m_in:        {before: m_merge, length: 5.0}
 
 paths:
   E:  {segments: [e_approach, e_entry, ring_a, ring_b, e_exit, e_link1, e_cross, e_link2,

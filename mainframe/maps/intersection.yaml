@@ -1,6 +1,6 @@
 # Four-way signal-free intersection, right-hand traffic: lanes 0.15 m either side of each
-# road's centre line, a 1.2 m square box (its edges at ±0.6 m), 3.5 m approaches and 1 m
-# exits. From each approach a car goes straight, turns left (radius 0.75 m) or right
+# road's centre line, a 1.2 m square box (its edges at ±0.6 m), 6.5 m approaches and 3 m
+# exits (room to stage and to park several cars). From each approach a car goes straight, turns left (radius 0.75 m) or right
 # (radius 0.45 m). Paths are named from-to: SN = from the south, straight to the north.
 # A stop sign on every approach for the four-way-stop baseline (stop line at the start of
 # each path's merging zone). Opposing left turns pass 0.2 m apart and do not cross.
@@ -10,15 +10,15 @@ description: four-way signal-free intersection with straight, left and right mov
 
 segments:
   # approaches, ending at the box edge
-  in_S:  {start: [0.15, -4.1, 90], length: 3.5}
-  in_N:  {start: [-0.15, 4.1, -90], length: 3.5}
-  in_E:  {start: [4.1, 0.15, 180], length: 3.5}
-  in_W:  {start: [-4.1, -0.15, 0], length: 3.5}
+  in_S:  {start: [0.15, -7.1, 90], length: 6.5}
+  in_N:  {start: [-0.15, 7.1, -90], length: 6.5}
+  in_E:  {start: [7.1, 0.15, 180], length: 6.5}
+  in_W:  {start: [-7.1, -0.15, 0], length: 6.5}
   # exits, starting at the box edge
-  out_N: {start: [0.15, 0.6, 90], length: 1.0}
-  out_S: {start: [-0.15, -0.6, -90], length: 1.0}
-  out_E: {start: [0.6, -0.15, 0], length: 1.0}
-  out_W: {start: [-0.6, 0.15, 180], length: 1.0}
+  out_N: {start: [0.15, 0.6, 90], length: 3.0}
+  out_S: {start: [-0.15, -0.6, -90], length: 3.0}
+  out_E: {start: [0.6, -0.15, 0], length: 3.0}
+  out_W: {start: [-0.6, 0.15, 180], length: 3.0}
   # movements through the box
   S_straight: {after: in_S, length: 1.2}
   S_left:     {after: in_S, radius: 0.75, angle: 90}

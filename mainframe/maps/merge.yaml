@@ -6,10 +6,10 @@ name: merge
 description: merging roadway, minor road yields
 
 segments:
-  main_in:    {start: [-4.0, 0.0, 0], length: 4.0}
-  main_out:   {after: main_in, length: 2.0}            # shared after the merge
+  main_in:    {start: [-7.0, 0.0, 0], length: 7.0}
+  main_out:   {after: main_in, length: 4.0}            # shared after the merge
   ramp_merge: {before: main_out, radius: 1.0, angle: -30}
-  ramp_in:    {before: ramp_merge, length: 3.0}
+  ramp_in:    {before: ramp_merge, length: 6.0}
 
 paths:
   main: {segments: [main_in, main_out]}

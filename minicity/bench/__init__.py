@@ -18,6 +18,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "record": ("minicity.bench.record", "recorder throughput and completeness"),
     "faults": ("minicity.bench.faults", "per-message overhead of the fault layer"),
     "planner": ("minicity.bench.planner", "planner compute time against scipy and lab search"),
+    "e2e": ("minicity.bench.e2e", "pose capture to motor command, N cars as processes"),
+    "mocap": ("minicity.bench.mocap", "mocap bridge latency, rate and CPU with 60 bodies"),
 }
 
 
