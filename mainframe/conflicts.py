@@ -545,3 +545,49 @@ def near_misses(paths: Mapping[str, Path], clearance: float = CLEARANCE,
                 out.append(NearMiss(pa, pb, float(sa[k]), float(samples[pb][0][idx[k]]),
                                     float(dist[k]), float(xya[k][0]), float(xya[k][1])))
     return out
+
+
+@dataclass(frozen=True, slots=True)
+class Unzoned:
+    """A crossing or merge of two paths that no control zone covers for both of them."""
+
+    kind: ConflictKind
+    a: str
+    s_a: float  # [m]
+    b: str
+    s_b: float  # [m]
+    x: float  # [m]
+    y: float  # [m]
+
+
+def _covered(zones: Mapping[str, Zone], a: Path, s_a: float, b: Path, s_b: float) -> bool:
+    def inside(p: Path, zp: ZonePath, s: float) -> bool:
+        local = p.delta(zp.entry_s, s) if p.closed else s - zp.entry_s
+        if p.closed and local < 0.0:
+            local += p.length
+        return -EPS <= local <= zp.length + EPS
+
+    for z in zones.values():
+        za, zb = z.paths.get(a.id), z.paths.get(b.id)
+        if za is not None and zb is not None and inside(a, za, s_a) and inside(b, zb, s_b):
+            return True
+    return False
+
+
+def unzoned(paths: Mapping[str, Path], zones: Mapping[str, Zone],
+            among: set[str] | None = None) -> list[Unzoned]:
+    """Crossings and merges outside every control zone, between paths in `among` (all).
+
+    No coordinator or baseline sees them, so cars there can collide: a scenario refuses to
+    put vehicles on such paths, and `minicity map check` lists them.
+    """
+    ids = [pid for pid in paths if among is None or pid in among]
+    out: list[Unzoned] = []
+    for i, pa in enumerate(ids):
+        for pb in ids[i + 1:]:
+            a, b = paths[pa], paths[pb]
+            for ev in events(relate(a, b), a, b):
+                if ev.kind == "diverge" or _covered(zones, a, ev.s_a, b, ev.s_b):
+                    continue
+                out.append(Unzoned(ev.kind, pa, ev.s_a, pb, ev.s_b, ev.x, ev.y))
+    return out

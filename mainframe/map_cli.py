@@ -13,7 +13,7 @@ import sys
 from collections import defaultdict
 from typing import Any
 
-from mainframe.conflicts import CLEARANCE, near_misses
+from mainframe.conflicts import CLEARANCE, near_misses, unzoned
 from mainframe.mapfile import load_map
 from mainframe.roadmap import Path, RoadMap
 from mainframe.zone import Zone
@@ -72,6 +72,12 @@ def summary(m: RoadMap) -> str:
     for n in misses:
         out.append(f"near miss: {n.a} s={n.s_a:.3f} and {n.b} s={n.s_b:.3f} pass "
                    f"{n.distance:.3f} m apart at ({n.x:.3f}, {n.y:.3f})")
+    outside = unzoned(m.paths, m.zones)
+    if not outside:
+        out.append("conflicts outside control zones: none")
+    for u in outside:
+        out.append(f"outside every zone: {u.kind} of {u.a} s={u.s_a:.3f} and {u.b} "
+                   f"s={u.s_b:.3f} at ({u.x:.3f}, {u.y:.3f}): no vehicles on both")
     return "\n".join(out) + "\n"
 
 

@@ -17,6 +17,7 @@ from typing import Literal
 
 import msgspec
 
+from mainframe.conflicts import unzoned
 from mainframe.feasibility import Limits
 from mainframe.idm import IdmParams
 from mainframe.roadmap import RoadMap
@@ -156,6 +157,11 @@ def _check(spec: ScenarioFile, road: RoadMap, source: str) -> None:
         if v.physical and not (v.can_interface and v.can_channel):
             raise InputError(source, f"{where}", "a physical vehicle needs can_interface and "
                              "can_channel")
+    used = {v.path for v in spec.vehicles}
+    for u in unzoned(road.paths, road.zones, used):
+        raise InputError(source, "vehicles", f"paths {u.a} and {u.b} meet ({u.kind}) at "
+                         f"({u.x:.2f}, {u.y:.2f}) outside every control zone: cars there "
+                         "could collide")
     try:
         Limits(spec.limits.vmin, spec.limits.vmax, spec.limits.umin, spec.limits.umax)
         Safety(spec.safety.gamma, spec.safety.rho)

@@ -1,0 +1,157 @@
+"""The experiment runner end to end: results contract, acceptance on the paper's roundabout,
+sim against hil on one seed, the corridor against its baseline, failures handled safely."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import psutil
+import pytest
+
+VEHICLE_KEYS = {"id", "path", "vmin", "vavg", "stops", "planned_exit_s", "actual_exit_s",
+                "plan_us"}
+SUMMARY_KEYS = {"vmin", "vavg", "exit_time_rmse_pct", "stops", "collisions", "min_gap_m",
+                "plan_us_mean", "plan_us_max", "messages_recorded", "duration_s"}
+
+
+def minicity(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "minicity.cli", *args], capture_output=True,
+                          text=True, timeout=timeout)
+
+
+def run_scenario(out: Path, *args: str) -> dict:
+    r = minicity("run", *args, "--out", str(out))
+    assert r.returncode == 0, r.stderr[-3000:]
+    return json.loads((out / "results.json").read_text())
+
+
+def check_contract(res: dict, mode: str) -> None:
+    assert {"scenario", "mode", "controller", "seed", "vehicles", "summary"} <= res.keys()
+    assert res["mode"] == mode
+    assert SUMMARY_KEYS <= res["summary"].keys()
+    for v in res["vehicles"]:
+        assert VEHICLE_KEYS <= v.keys()
+
+
+def check_roundabout(res: dict) -> None:
+    s = res["summary"]
+    assert s["collisions"] == 0 and s["stops"] == 0
+    assert all(v["vmin"] >= 0.12 for v in res["vehicles"]), [v["vmin"] for v in res["vehicles"]]
+    assert s["exit_time_rmse_pct"] <= 2.0 and s["vavg"] >= 0.40
+    assert len(res["vehicles"]) == 9 and s["completed"] == 9
+
+
+@pytest.fixture(scope="module")
+def roundabout_sim(tmp_path_factory) -> tuple[Path, dict]:
+    out = tmp_path_factory.mktemp("sim")
+    return out, run_scenario(out, "roundabout", "--mode", "sim", "--runs", "1", "--seed", "3")
+
+
+def test_sim_roundabout_meets_the_acceptance_and_writes_every_output(roundabout_sim):
+    out, res = roundabout_sim
+    check_contract(res, "sim")
+    check_roundabout(res)
+    for name in ("run.mcap", "speed_vs_position.png", "time_vs_position.png", "exit_times.png"):
+        assert (out / name).stat().st_size > 10_000, name
+
+
+def test_hil_roundabout_agrees_with_sim_on_the_same_seed(roundabout_sim, tmp_path):
+    _, sim = roundabout_sim
+    hil = run_scenario(tmp_path, "roundabout", "--runs", "1", "--seed", "3")
+    check_contract(hil, "hil")
+    check_roundabout(hil)
+    assert hil["summary"]["messages_recorded"] > 10_000
+    assert abs(hil["summary"]["vavg"] - sim["summary"]["vavg"]) <= 0.02
+    for h, s in zip(hil["vehicles"], sim["vehicles"], strict=True):
+        assert h["id"] == s["id"]
+        travel = s["passes"][0]["planned_T_s"]
+        assert abs(h["actual_exit_s"] - s["actual_exit_s"]) <= 0.02 * travel, h["id"]
+
+
+def test_corridor_optimal_beats_its_baseline(tmp_path):
+    opt = run_scenario(tmp_path / "opt", "corridor", "--mode", "sim", "--no-plots")
+    base = run_scenario(tmp_path / "base", "corridor", "--mode", "sim", "--variant", "baseline",
+                        "--no-plots")
+    assert opt["controller"] == "optimal" and base["controller"] == "baseline"
+    assert opt["summary"]["stops"] == 0 and opt["summary"]["collisions"] == 0
+    assert base["summary"]["collisions"] == 0
+    ego = [v["id"] for v in opt["vehicles"] if v["path"] == "E"]
+
+    def ego_vavg(res: dict) -> float:
+        return sum(v["vavg"] for v in res["vehicles"] if v["id"] in ego) / len(ego)
+
+    assert ego_vavg(opt) > ego_vavg(base)
+    # the four-way stop makes every car through the intersection come to a full stop
+    crossing = [v for v in base["vehicles"] if v["path"] in ("E", "IS", "IN")]
+    assert all(v["stops"] >= 1 for v in crossing)
+
+
+def test_a_physical_car_without_its_bus_fails_fast_with_a_clear_message(tmp_path):
+    scenario = tmp_path / "physical.yaml"
+    scenario.write_text(
+        "map: merge\nvehicles:\n"
+        "  - {id: '1', path: main, physical: true, can_interface: socketcan,"
+        " can_channel: can0}\n"
+    )
+    t = time.monotonic()
+    r = minicity("run", str(scenario), "--out", str(tmp_path / "out"), timeout=60)
+    assert r.returncode == 2
+    assert time.monotonic() - t < 20
+    line = r.stderr.strip().splitlines()[-1]
+    assert "car 1 CAN bus" in line and "socketcan:can0" in line and "cannot open" in line
+
+
+def _runner(tmp_path: Path) -> subprocess.Popen[str]:
+    return subprocess.Popen(
+        [sys.executable, "-m", "minicity.cli", "run", "merge", "--out", str(tmp_path),
+         "--no-plots"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _wait_for_processes(runner: subprocess.Popen[str], name: str, timeout_s: float = 60):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        for child in psutil.Process(runner.pid).children(recursive=True):
+            try:
+                if name in " ".join(child.cmdline()):
+                    return child
+            except psutil.NoSuchProcess:
+                continue
+        time.sleep(0.2)
+    raise TimeoutError(name)
+
+
+def test_a_crashed_process_is_reported_and_everything_stops(tmp_path):
+    runner = _runner(tmp_path)
+    try:
+        _wait_for_processes(runner, "minicity.cli mainframe")
+        time.sleep(3.0)
+        agent = _wait_for_processes(runner, "agent --car 2")
+        family = psutil.Process(runner.pid).children(recursive=True)
+        agent.kill()
+        _, err = runner.communicate(timeout=60)
+    finally:
+        runner.kill()
+    assert runner.returncode == 1
+    assert "agent2 exited with code -9" in err
+    time.sleep(1.0)
+    assert not [p for p in family if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
+
+
+def test_ctrl_c_tears_everything_down(tmp_path):
+    runner = _runner(tmp_path)
+    try:
+        _wait_for_processes(runner, "minicity.cli mainframe")
+        family = psutil.Process(runner.pid).children(recursive=True)
+        os.kill(runner.pid, signal.SIGINT)
+        runner.communicate(timeout=60)
+    finally:
+        runner.kill()
+    assert runner.returncode == 130
+    time.sleep(1.0)
+    assert not [p for p in family if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
