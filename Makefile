@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/minicity demo --out out/demo
+	$(BIN)/minicity run roundabout --out out/roundabout
 
 test: $(STAMP)
 	$(BIN)/ruff check .

@@ -63,6 +63,7 @@ class Mainframe:
         self.scenario = scenario
         self.link = link
         self.use_truth = use_truth
+        self.physical = {v.id for v in scenario.spec.vehicles if v.physical}  # no truth for them
         self.world: World | None = None
         self.run = 0
         self.lock = threading.Lock()
@@ -157,7 +158,7 @@ class Mainframe:
                         break
                 yaw = quaternion_yaw(pose.qx, pose.qy, pose.qz, pose.qw)
                 cav.on_pose(pose.x, pose.y, yaw, pose.capture_ns)
-                if not self.use_truth:
+                if not self.use_truth or cav.id in self.physical:
                     self.monitor.on_pose(cav.id, pose.capture_ns, pose.x, pose.y, yaw)
             ref = cav.step(now, others) if cav.pose_ns else None
             if ref is not None and (ref.kind != "speed" or last_sent is None or

@@ -22,10 +22,11 @@ from mcap.reader import make_reader
 
 from mainframe.feasibility import feasible_set
 from mainframe.scenario import Scenario
+from mocap_bridge.observation import quaternion_yaw
 from schemas import codec
-from schemas.keys import RUN_CONTROL, TRUTH, ZONE_EVENT, Keys
+from schemas.keys import MOCAP, RUN_CONTROL, TRUTH, ZONE_EVENT, Keys
 from schemas.mainframe import RunControl, ZoneEvent
-from schemas.vehicle import TruthPose
+from schemas.vehicle import MocapPose, TruthPose
 from vehicle_agent.car import LAB_CAR
 
 NS = 1_000_000_000
@@ -53,6 +54,7 @@ def read_log(path: str | Path, prefix: str, t_from: int = 0, t_to: int = 1 << 62
     keys = Keys(prefix)
     log = RunLog()
     truth: dict[str, list[Sample]] = defaultdict(list)
+    real: dict[str, list[tuple[int, float, float, float]]] = defaultdict(list)
     with open(path, "rb") as f:
         for _, channel, message in make_reader(f).iter_messages(log_time_order=True):
             if not t_from <= message.log_time <= t_to:
@@ -65,6 +67,11 @@ def read_log(path: str | Path, prefix: str, t_from: int = 0, t_to: int = 1 << 62
                 if topic is TRUTH:
                     t: TruthPose = codec.decode(message.data, TruthPose)
                     truth[t.body].append((t.header.stamp_ns, t.x, t.y, t.yaw, t.v))
+                elif topic is MOCAP:
+                    m: MocapPose = codec.decode(message.data, MocapPose)
+                    if m.origin == "real":
+                        real[m.body].append((m.capture_ns, m.x, m.y, quaternion_yaw(
+                            m.qx, m.qy, m.qz, m.qw)))
                 elif topic is ZONE_EVENT:
                     log.events.append(codec.decode(message.data, ZoneEvent))
                 elif topic is RUN_CONTROL:
@@ -74,7 +81,21 @@ def read_log(path: str | Path, prefix: str, t_from: int = 0, t_to: int = 1 << 62
             except ValueError:
                 continue  # the log keeps garbage too; results ignore it
     log.truth = {b: sorted(s) for b, s in truth.items()}
+    for body, poses in real.items():  # physical cars have no emulator: mocap is their truth
+        if body not in log.truth:
+            log.truth[body] = with_speed(sorted(poses))
     return log
+
+
+def with_speed(poses: list[tuple[int, float, float, float]], half: int = 5) -> list[Sample]:
+    """Samples with speed from the poses ±`half` frames around each (mocap noise: 0.5 mm)."""
+    out: list[Sample] = []
+    for i, (t, x, y, yaw) in enumerate(poses):
+        a, b = poses[max(0, i - half)], poses[min(len(poses) - 1, i + half)]
+        dt = (b[0] - a[0]) / NS
+        v = math.hypot(b[1] - a[1], b[2] - a[2]) / dt if dt > 0 else 0.0
+        out.append((t, x, y, yaw, v))
+    return out
 
 
 # --- geometry of car bodies -----------------------------------------------------------------

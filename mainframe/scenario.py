@@ -53,9 +53,13 @@ class IdmSpec(msgspec.Struct, forbid_unknown_fields=True, frozen=True):
 
 class MocapSpec(msgspec.Struct, forbid_unknown_fields=True, frozen=True):
     rate_hz: float = 100.0
-    noise_mm: float = 0.5
+    noise_mm: float = 0.5  # emulated bodies
     noise_deg: float = 0.1
     latency_ms: float = 2.0
+    system: str = ""  # physical bodies: the motioncapture backend (vicon, optitrack, …)
+    hostname: str = ""  # its address
+    options: dict[str, str | int | float | bool] = {}  # more backend options
+    names: dict[str, str] = {}  # vehicle id → rigid-body name in the system (default car<id>)
 
 
 class VehicleSpec(msgspec.Struct, forbid_unknown_fields=True):
@@ -157,6 +161,9 @@ def _check(spec: ScenarioFile, road: RoadMap, source: str) -> None:
         if v.physical and not (v.can_interface and v.can_channel):
             raise InputError(source, f"{where}", "a physical vehicle needs can_interface and "
                              "can_channel")
+        if v.physical and not spec.mocap.system:
+            raise InputError(source, "mocap.system", "a physical vehicle needs a real mocap "
+                             "system (motioncapture backend, e.g. vicon)")
     used = {v.path for v in spec.vehicles}
     for u in unzoned(road.paths, road.zones, used):
         raise InputError(source, "vehicles", f"paths {u.a} and {u.b} meet ({u.kind}) at "

@@ -135,13 +135,7 @@ def _hil_run(net: LocalNet, link: Link, scenario: Scenario, k: int, seed: int, l
     spec = scenario.spec
     world = World(scenario, 0)  # where each car waits (the mainframe computes the same)
     mocap_cfg = logs / f"mocap-run{k}.json"
-    m = spec.mocap
-    mocap_cfg.write_text(json.dumps({
-        "bodies": [{"id": f"car{v.id}"} for v in spec.vehicles if not v.physical],
-        "rate_hz": m.rate_hz,
-        "emulation": {"noise": {"position_mm": m.noise_mm, "yaw_deg": m.noise_deg},
-                      "latency_ms": m.latency_ms, "seed": seed},
-    }))
+    mocap_cfg.write_text(json.dumps(mocap_config(scenario, seed)))
     t_from = time.time_ns()
     with ProcessGroup(logs / f"run{k}", env=net.env) as group:
         want = {("mocap", "mocap"), ("mainframe", "main")}
@@ -177,6 +171,31 @@ def _hil_run(net: LocalNet, link: Link, scenario: Scenario, k: int, seed: int, l
         finally:
             control.put(RunControl(control.header(), "stop", k, seed, epoch))
     return t_from, time.time_ns()
+
+
+def mocap_config(scenario: Scenario, seed: int) -> dict[str, Any]:
+    """The mocap bridge's config for a run: emulated bodies, and for a digital twin the
+    physical ones from the real system (source `mixed`)."""
+    m = scenario.spec.mocap
+    twin = any(v.physical for v in scenario.spec.vehicles)
+    bodies = []
+    for v in scenario.spec.vehicles:
+        body: dict[str, Any] = {"id": f"car{v.id}"}
+        if twin:
+            body["origin"] = "physical" if v.physical else "virtual"
+        if v.physical:
+            body["name"] = m.names.get(v.id, f"car{v.id}")
+        bodies.append(body)
+    cfg: dict[str, Any] = {
+        "bodies": bodies,
+        "source": "mixed" if twin else "emulated",
+        "rate_hz": m.rate_hz,
+        "emulation": {"noise": {"position_mm": m.noise_mm, "yaw_deg": m.noise_deg},
+                      "latency_ms": m.latency_ms, "seed": seed},
+    }
+    if twin:
+        cfg["system"] = {"type": m.system, "hostname": m.hostname, "options": m.options}
+    return cfg
 
 
 def _wait_alive(link: Link, want: set[tuple[str, str]], children: list[Child],
