@@ -12,7 +12,7 @@ import re
 from dataclasses import dataclass, field
 from typing import Any, Generic, TypeVar
 
-from schemas import admin, foxglove, vehicle
+from schemas import admin, foxglove, mainframe, mocap, vehicle
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -113,6 +113,14 @@ VIZ_SCENE = Topic(
 )
 FAULT_RULES = Topic("admin/faults", type=admin.FaultRuleSet, schema_name="minicity.FaultRuleSet")
 BENCH = Topic("bench/{stream}", type=admin.BenchSample, schema_name="minicity.BenchSample")
+# Not under mocap/: a subscriber to every pose (mocap/*) must never receive a health report.
+MOCAP_HEALTH = Topic(
+    "health/mocap/{bridge}", type=mocap.MocapHealth, schema_name="minicity.MocapHealth"
+)
+ZONE_EVENT = Topic("mainframe/events", type=mainframe.ZoneEvent, schema_name="minicity.ZoneEvent")
+MAINFRAME_STATUS = Topic("mainframe/status", type=mainframe.MainframeStatus,
+                         schema_name="minicity.MainframeStatus")
+RUN_CONTROL = Topic("admin/run", type=mainframe.RunControl, schema_name="minicity.RunControl")
 
 LINK_REPORT = Service("admin/link/{kind}/{id}", request=admin.LinkQuery, reply=admin.LinkReport)
 
@@ -130,8 +138,14 @@ TOPICS: tuple[Topic[Any], ...] = (
     VIZ_SCENE,
     FAULT_RULES,
     BENCH,
+    MOCAP_HEALTH,
+    ZONE_EVENT,
+    MAINFRAME_STATUS,
+    RUN_CONTROL,
 )
-SERVICES: tuple[Service[Any, Any], ...] = (LINK_REPORT,)
+PLAN = Service("coord/{zone}/plan", request=mainframe.PlanQueryMsg, reply=mainframe.PlanAnswerMsg)
+
+SERVICES: tuple[Service[Any, Any], ...] = (LINK_REPORT, PLAN)
 TOKENS: tuple[Token, ...] = (ALIVE,)
 
 

@@ -40,6 +40,7 @@ class MocapPose(msgspec.Struct):
     qw: Real
     tracked: bool = True  # false while occluded (pose is the last known one)
     origin: Literal["real", "virtual"] = "virtual"  # physical body or digital-twin emulation
+    latency_ns: TimeNs = 0  # exposure → pose available, as the capture system reports or emulates
 
 
 class TrajectoryRef(msgspec.Struct, tag="trajectory"):

@@ -1,0 +1,131 @@
+"""`minicity bench mocap --bodies 60 --json`: the emulated mocap bridge at full load.
+
+Three processes on a private loopback network: a truth process publishes TruthPose for every
+body at `--truth-rate` (standing in for the car emulators), the bridge runs the emulated
+camera at `--rate` with the default noise, `--latency-ms` of emulated latency and no
+dropouts, and this process subscribes to every pose. Measured over `--duration` seconds after
+`--warmup`:
+
+- `p99_latency_ms`: receipt − capture time − the pose's own `latency_ns` (the configured
+  latency), i.e. what the bridge and the link add between the exposure — for which the truth
+  is carried forward — and the pose reaching a subscriber in another process; split into
+  `p99_in_bridge_ms` (due → put, from the pose's header stamp) and `p99_on_link_ms`;
+- `cpu_pct`: the bridge process's CPU time over the window, in % of one core;
+- `rate_hz_min`: the fewest frames any body had in any whole second of capture time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import threading
+import time
+from collections import defaultdict
+
+import psutil
+
+from minicity.bench import emit
+from minicity.link import Link
+from minicity.localnet import LocalNet
+from minicity.probe import percentile
+from schemas.keys import MOCAP
+from schemas.vehicle import MocapPose
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--bodies", type=int, default=60, help="rigid bodies")
+    parser.add_argument("--rate", type=float, default=100.0, help="camera frames/s")
+    parser.add_argument("--truth-rate", type=float, default=100.0,
+                        help="truth messages/s/body (the car emulator's default)")
+    parser.add_argument("--latency-ms", type=float, default=5.0, help="emulated latency [ms]")
+    parser.add_argument("--viz-rate", type=float, default=25.0, help="Foxglove poses/s/body")
+    parser.add_argument("--duration", type=float, default=10.0, help="[s] measured")
+    parser.add_argument("--warmup", type=float, default=2.0, help="[s] before measuring")
+
+
+def _config(bodies: int, rate: float, latency_ms: float, viz_rate: float) -> str:
+    lines = [
+        f"rate_hz: {rate}",
+        f"emulation: {{latency_ms: {latency_ms}, seed: 1}}",
+        f"viz: {{rate_hz: {viz_rate}}}",
+        "bodies:",
+    ]
+    lines += [f"  - {{id: car{i}, max_speed: 1.5}}" for i in range(bodies)]
+    return "\n".join(lines) + "\n"
+
+
+def _rates(samples: list[tuple[int, str, int, int, int]], rate: float) -> list[int]:
+    """Frames per body in each whole second of capture time (the first and last cut off)."""
+    per: dict[tuple[str, int], int] = defaultdict(int)
+    seconds = [capture // 1_000_000_000 for _, _, _, capture, _ in samples]
+    first, last = min(seconds) + 1, max(seconds) - 1
+    for (_, body, _, _, _), sec in zip(samples, seconds, strict=True):
+        if first <= sec <= last:
+            per[body, sec] += 1
+    bodies = {body for _, body, _, _, _ in samples}
+    return [per.get((b, sec), 0) for b in bodies for sec in range(first, last + 1)]
+
+
+def run(args: argparse.Namespace) -> int:
+    samples: list[tuple[int, str, int, int, int]] = []  # recv, body, frame, capture, latency
+    sent: list[int] = []  # the header stamp: when the bridge put the pose
+    lock = threading.Lock()
+    recording = threading.Event()
+
+    def on_pose(m: MocapPose) -> None:
+        now = time.time_ns()
+        if recording.is_set():
+            with lock:
+                samples.append((now, m.body, m.frame, m.capture_ns, m.latency_ns))
+                sent.append(m.header.stamp_ns)
+
+    with LocalNet() as net:
+        cfg = net.group.log_dir / "mocap.yaml"
+        cfg.write_text(_config(args.bodies, args.rate, args.latency_ms, args.viz_rate))
+        run_s = args.warmup + args.duration
+        with Link(net.config, "bench", "mocap") as link:
+            link.subscribe(MOCAP, on_pose)
+            link.ready()
+            truth = net.group.spawn("truth", [
+                sys.executable, "-m", "mocap_bridge.truthgen", "--bodies", str(args.bodies),
+                "--rate", str(args.truth_rate), "--duration", str(run_s + 10),
+            ])
+            truth.wait_output("ready", 30)
+            bridge = net.spawn("bridge", "mocap", str(cfg), "--duration", str(run_s + 1))
+            bridge.wait_output("ready", 30)
+            proc = psutil.Process(bridge.pid)
+            time.sleep(args.warmup)
+            recording.set()
+            cpu0, t0 = proc.cpu_times(), time.monotonic()
+            time.sleep(args.duration)
+            cpu1, t1 = proc.cpu_times(), time.monotonic()
+            recording.clear()
+            net.group.wait(bridge, 30)
+            summary = bridge.last_json()
+    busy = (cpu1.user + cpu1.system) - (cpu0.user + cpu0.system)
+    extra_ms = sorted((r - c - lat) / 1e6 for r, _, _, c, lat in samples)
+    in_bridge_ms = sorted(
+        (put - c - lat) / 1e6 for (_, _, _, c, lat), put in zip(samples, sent, strict=True)
+    )
+    on_link_ms = sorted((r - put) / 1e6 for (r, *_), put in zip(samples, sent, strict=True))
+    rates = _rates(samples, args.rate) if samples else [0]
+    emit({
+        "bench": "mocap",
+        "bodies": args.bodies,
+        "rate_hz": args.rate,
+        "truth_rate_hz": args.truth_rate,
+        "latency_ms_configured": args.latency_ms,
+        "viz_rate_hz": args.viz_rate,
+        "duration_s": round(t1 - t0, 2),
+        "poses": len(samples),
+        "p50_latency_ms": round(percentile(extra_ms, 0.50), 3),
+        "p99_latency_ms": round(percentile(extra_ms, 0.99), 3),
+        "max_latency_ms": round(extra_ms[-1], 3) if extra_ms else 0.0,
+        "p99_in_bridge_ms": round(percentile(in_bridge_ms, 0.99), 3),  # due → put
+        "p99_on_link_ms": round(percentile(on_link_ms, 0.99), 3),  # put → subscriber's callback
+        "cpu_pct": round(100 * busy / (t1 - t0), 1),
+        "rate_hz_min": min(rates),
+        "rate_hz_mean": round(sum(rates) / len(rates), 2),
+        "bridge": {k: summary[k] for k in ("published", "rejected", "truth")},
+    })
+    return 0

@@ -1,0 +1,211 @@
+"""`minicity mocap CONFIG`: the motion-capture bridge process.
+
+A thin shell: it loads the config, opens the link and the source the config names, and runs
+one loop — wait for the source's next event, take what is ready, let the core
+(`mocap_bridge.bridge`) accept or refuse each pose, publish the accepted ones on
+`mocap/{body}` (and, decimated, as Foxglove poses and transforms on `viz/pose/{body}` and
+`viz/tf/{body}`), and publish the health report on `health/mocap/{id}`. It prints one JSON
+line when ready and one with its counters when it stops (SIGINT/SIGTERM or `--duration`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+import threading
+import time
+from typing import Any
+
+import msgspec
+
+from minicity.config import add_link_args, convert, link_config, load_file
+from minicity.errors import InputError
+from minicity.link import Link, Publisher
+from minicity.shell import setup_logging, stop_event
+from mocap_bridge.bridge import BridgeCore
+from mocap_bridge.config import BridgeConfig, check
+from mocap_bridge.messages import frame_transform, mocap_pose, pose_in_frame
+from mocap_bridge.observation import Observation
+from mocap_bridge.source import BACKENDS, PoseSource, open_source
+from schemas import codec
+from schemas.keys import MOCAP, MOCAP_HEALTH, VIZ_POSE, VIZ_TF, check_chunk
+from schemas.mocap import MocapHealth
+from schemas.vehicle import MocapPose
+
+log = logging.getLogger("mocap_bridge")
+
+_IDLE_NS = 20_000_000  # [ns] longest wait when no event is due (to notice a stop)
+
+# Zenoh settings the bridge needs unless the link config says otherwise. Poses are express
+# (sent unbatched, as the registry says) and come in bursts of one per body per frame; with
+# Zenoh's default of 2 queued batches per priority every put of a burst waits for the
+# transmit thread to write the one before (≈ 60 µs each under load). 16 (Zenoh's maximum)
+# lets a burst be queued at once: measured at 60 bodies, half the bridge's CPU.
+ZENOH_DEFAULTS: dict[str, Any] = {"transport/link/tx/queue/size/data": 16}
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("config", help="bridge config file (YAML): bodies, source, camera model")
+    parser.add_argument("--source", choices=sorted(BACKENDS), help="override the config's source")
+    parser.add_argument("--rate", type=float, metavar="HZ", help="emulated camera clock [Hz]")
+    parser.add_argument("--system-type", metavar="TYPE",
+                        help="motioncapture backend: vicon, optitrack, qualisys, vrpn, mock, …")
+    parser.add_argument("--hostname", help="the real system's address")
+    parser.add_argument("--latency-ms", type=float, metavar="MS", help="emulated latency [ms]")
+    parser.add_argument("--seed", type=int, help="emulation seed")
+    parser.add_argument("--duration", type=float, default=0.0, metavar="S",
+                        help="stop after S seconds (default: run until SIGINT/SIGTERM)")
+    parser.add_argument("--id", default="mocap", help="bridge id: alive/mocap/<id>, "
+                        "health/mocap/<id> (default mocap)")
+    parser.add_argument("-v", "--verbose", action="store_true")
+    add_link_args(parser)
+
+
+def load_config(args: argparse.Namespace) -> BridgeConfig:
+    """The config file with the command line's overrides; InputError naming file and field."""
+    try:
+        check_chunk(args.id, "id")
+    except ValueError as exc:
+        raise InputError("argument --id", "", str(exc)) from None
+    cfg = load_file(args.config, BridgeConfig)
+    data: dict[str, Any] = msgspec.to_builtins(cfg)
+    overrides = {
+        ("source",): args.source,
+        ("rate_hz",): args.rate,
+        ("system", "type"): args.system_type,
+        ("system", "hostname"): args.hostname,
+        ("emulation", "latency_ms"): args.latency_ms,
+        ("emulation", "seed"): args.seed,
+    }
+    given = {path: v for path, v in overrides.items() if v is not None}
+    for path, value in given.items():
+        node = data
+        for part in path[:-1]:
+            node = node.setdefault(part, {})
+        node[path[-1]] = value
+    where = f"{args.config} (with command-line overrides)" if given else str(args.config)
+    return check(convert(data, BridgeConfig, where), where)
+
+
+class BridgeShell:
+    """Publishers per body, the loop, and the health report; the decisions are the core's."""
+
+    def __init__(self, cfg: BridgeConfig, link: Link, source: PoseSource) -> None:
+        self.cfg = cfg
+        self.link = link
+        self.source = source
+        self.core = BridgeCore(cfg)
+        self._pose: dict[str, Publisher[MocapPose]] = {}
+        self._viz_pose: dict[str, Publisher[Any]] = {}
+        self._viz_tf: dict[str, Publisher[Any]] = {}
+        self._viz_every: dict[str, tuple[int, int]] = {}  # body → (every n-th frame, offset)
+        for i, b in enumerate(cfg.bodies):
+            self._pose[b.id] = link.publisher(MOCAP, body=b.id)
+            if cfg.viz.rate_hz > 0:
+                self._viz_pose[b.id] = link.publisher(VIZ_POSE, body=b.id)
+                self._viz_tf[b.id] = link.publisher(VIZ_TF, body=b.id)
+                nominal = cfg.system_rate_hz if cfg.origin_of(b) == "physical" else cfg.rate_hz
+                every = max(1, round(nominal / cfg.viz.rate_hz))
+                self._viz_every[b.id] = (every, i % every)  # staggered: a few bodies a frame
+        self._health: Publisher[MocapHealth] = link.publisher(MOCAP_HEALTH, bridge=link.id)
+        self._health_period_ns = round(1e9 / cfg.health.publish_hz)
+        self.last_health: MocapHealth | None = None
+
+    def step(self, now_ns: int) -> int:
+        """Publish what the source has ready; the number of poses published."""
+        encode = codec.encode
+        viz: list[Observation] = []
+        n = 0
+        for obs in self.source.poll(now_ns):
+            if not self.core.accept(obs, now_ns):
+                continue
+            pub = self._pose[obs.body]
+            pub.put_bytes(encode(mocap_pose(obs, pub.header())))
+            n += 1
+            every = self._viz_every.get(obs.body)
+            if every and obs.frame % every[0] == every[1]:
+                viz.append(obs)
+        frame_id = self.cfg.viz.frame_id
+        for obs in viz:  # after every pose of the frame: they are what consumers wait for
+            self._viz_pose[obs.body].put_bytes(encode(pose_in_frame(obs, frame_id)))
+            self._viz_tf[obs.body].put_bytes(encode(frame_transform(obs, frame_id)))
+        return n
+
+    def publish_health(self) -> MocapHealth:
+        truth, system = self.source.counters()
+        msg, changes = self.core.report(self._health.header(), self.source.connected, truth, system)
+        self._health.put(msg)
+        by_status: dict[str, list[str]] = {}
+        for body, old, new in changes:
+            by_status.setdefault("first" if old == "waiting" else new, []).append(body)
+        by_body = {b.body: b for b in msg.bodies}
+        for status, bodies in by_status.items():  # one line per status, however many bodies
+            h = by_body[bodies[0]]
+            more = len(bodies) - 8
+            named = ", ".join(bodies[:8]) + (f" and {more} more" if more > 0 else "")
+            if status == "first":
+                log.info("%s: first frames", named)
+            elif status == "ok":
+                log.info("%s: ok again (%.1f Hz)", named, h.rate_hz)
+            elif status != "waiting":
+                self.link.ratelog.warning(
+                    f"health:{status}", "%s: %s (%.1f Hz of %.0f nominal, last frame %.0f ms ago)",
+                    named, status, h.rate_hz, h.nominal_hz, h.age_ms,
+                )
+        self.last_health = msg
+        return msg
+
+    def run(self, stop: threading.Event, duration_s: float) -> None:
+        end_ns = time.time_ns() + round(duration_s * 1e9) if duration_s > 0 else 0
+        next_health = time.time_ns()
+        while not stop.is_set():
+            now = time.time_ns()
+            if end_ns and now >= end_ns:
+                break
+            deadline = min(now + _IDLE_NS, next_health)
+            due = self.source.next_event_ns()
+            if due is not None:
+                deadline = min(deadline, due)
+            if end_ns:
+                deadline = min(deadline, end_ns)
+            self.source.wait(deadline)
+            now = time.time_ns()
+            self.step(now)
+            if now >= next_health:
+                self.publish_health()
+                next_health += self._health_period_ns
+                if next_health < now:  # fell behind: no burst of catch-up reports
+                    next_health = now + self._health_period_ns
+
+    def summary(self) -> dict[str, Any]:
+        msg = self.publish_health()
+        return {
+            "node": self.link.node,
+            "source": msg.source,
+            "connected": msg.connected,
+            "published": self.core.accepted,
+            "rejected": msg.rejected,
+            "truth": msg.truth,
+            "system": msg.system,
+            "bodies": {b.body: msgspec.to_builtins(b) for b in msg.bodies},
+        }
+
+
+def run(args: argparse.Namespace) -> int:
+    setup_logging(args.verbose)
+    cfg = load_config(args)
+    stop = stop_event()
+    lcfg = link_config(args)
+    lcfg = msgspec.structs.replace(lcfg, zenoh={**ZENOH_DEFAULTS, **lcfg.zenoh})
+    with Link(lcfg, "mocap", args.id) as link, open_source(cfg, link) as source:
+        shell = BridgeShell(cfg, link, source)
+        link.ready()
+        ready = {"ready": link.node, "source": cfg.source, "bodies": len(cfg.bodies)}
+        sys.stdout.write(json.dumps(ready) + "\n")
+        sys.stdout.flush()
+        shell.run(stop, args.duration)
+        sys.stdout.write(json.dumps(shell.summary()) + "\n")
+        sys.stdout.flush()
+    return 0

@@ -1,0 +1,39 @@
+"""What every pose source yields: one rigid body seen in one frame, in the world frame."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+Origin = Literal["real", "virtual"]
+
+
+@dataclass(slots=True)
+class Observation:
+    """A body's pose in one capture frame. Position in metres, orientation a unit quaternion
+    (x, y, z, w); times are Unix nanoseconds."""
+
+    body: str  # the vehicle id (already mapped from the capture system's name)
+    frame: int  # the source's frame number: consecutive frames differ by one
+    capture_ns: int  # exposure time
+    latency_ns: int  # exposure → available, as the system reports or the emulation chose
+    x: float
+    y: float
+    z: float
+    qx: float
+    qy: float
+    qz: float
+    qw: float
+    origin: Origin = "virtual"
+
+
+def yaw_quaternion(yaw: float) -> tuple[float, float, float, float]:
+    """(x, y, z, w) of a rotation by `yaw` [rad] about +z (roll and pitch zero)."""
+    half = 0.5 * yaw
+    return 0.0, 0.0, math.sin(half), math.cos(half)
+
+
+def quaternion_yaw(qx: float, qy: float, qz: float, qw: float) -> float:
+    """Yaw [rad] of a unit quaternion (ZYX Euler convention), in (−π, π]."""
+    return math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
