@@ -143,7 +143,7 @@ def tool_config(args: argparse.Namespace | None = None) -> LinkConfig:
 def link_env(cfg: LinkConfig) -> dict[str, str]:
     """Environment variables that make a child process join the same link."""
     return {
-        "MINICITY_MODE": cfg.mode if cfg.mode != "router" else "peer",
+        "MINICITY_MODE": cfg.mode if cfg.mode != "router" else "client",
         "MINICITY_CONNECT": ",".join(cfg.connect),
         "MINICITY_LISTEN": ",".join(cfg.listen),
         "MINICITY_PREFIX": cfg.prefix,

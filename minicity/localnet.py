@@ -10,6 +10,7 @@ import socket
 import time
 import uuid
 from pathlib import Path
+from typing import Literal
 
 import msgspec
 
@@ -29,14 +30,20 @@ def free_port() -> int:
 class LocalNet:
     """A router process plus the config and environment that join its network.
 
+    Processes join as clients of the router by default (a star): a full mesh of peers costs
+    every process a link to every other — measured on 2 cores, 30 idle peers took 99 % of a
+    core between them, 30 idle clients 18 % — while a hop through the router adds ~0.08 ms.
     A context manager: entering starts the router and waits until it is alive; leaving stops
     every process spawned through it.
     """
 
-    def __init__(self, log_dir: str | Path | None = None, prefix: str | None = None) -> None:
+    def __init__(self, log_dir: str | Path | None = None, prefix: str | None = None,
+                 mode: Literal["client", "peer"] = "client") -> None:
         self.endpoint = f"tcp/127.0.0.1:{free_port()}"
         self.prefix = prefix or f"t{uuid.uuid4().hex[:10]}"
-        self.config = LinkConfig(connect=[self.endpoint], prefix=self.prefix)
+        listen = [] if mode == "client" else ["tcp/127.0.0.1:0"]
+        self.config = LinkConfig(mode=mode, connect=[self.endpoint], listen=listen,
+                                 prefix=self.prefix)
         self.env = link_env(self.config)
         self.group = ProcessGroup(log_dir, env=self.env)
         self.router: Child | None = None

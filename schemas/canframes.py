@@ -24,6 +24,7 @@ VESC_BROADCAST = 255  # a VESC accepts its own id or this one
 SET_DUTY, SET_CURRENT, SET_CURRENT_BRAKE, SET_RPM = 0, 1, 2, 3
 STATUS, STATUS_4, PING, PONG, STATUS_5 = 9, 16, 17, 18, 27
 SERVO_CMD_ID, SERVO_STATUS_ID = 0x300, 0x301
+VESC_STATUS_COMMANDS = frozenset({STATUS, STATUS_4, STATUS_5})
 
 
 class FrameError(ValueError):
@@ -58,6 +59,23 @@ def _tables() -> tuple[dict[int, DbcMessage], dict[int, DbcMessage]]:
     return vesc, std
 
 
+@functools.cache
+def _message(name: str) -> DbcMessage:
+    return database().get_message_by_name(name)
+
+
+def _encode(m: DbcMessage, signals: dict[str, Any]) -> bytes:
+    """Encode through the DBC; out-of-range values are an error, checked here once (cantools'
+    own strict check costs three times the encoding)."""
+    for sig in m.signals:
+        value = signals[sig.name]
+        if (sig.minimum is not None and value < sig.minimum) or (
+                sig.maximum is not None and value > sig.maximum):
+            raise ValueError(f"{m.name}.{sig.name} = {value} is outside "
+                             f"[{sig.minimum}, {sig.maximum}]")
+    return bytes(m.encode(signals, scaling=True, strict=False))
+
+
 def _check_node(node: int) -> int:
     if not 0 <= node <= 255:
         raise ValueError(f"VESC id {node} is not in 0..255")
@@ -67,11 +85,11 @@ def _check_node(node: int) -> int:
 def vesc_frame(name: str, node: int, **signals: float) -> can.Message:
     """A VESC frame (e.g. `vesc_frame("VESC_SET_CURRENT", 23, Current=51.0)`) for controller
     `node`."""
-    m = database().get_message_by_name(name)
+    m = _message(name)
     return can.Message(
         arbitration_id=m.frame_id | _check_node(node),
         is_extended_id=True,
-        data=m.encode(signals, scaling=True, strict=True),
+        data=_encode(m, signals),
     )
 
 
@@ -81,11 +99,10 @@ def _servo_checksum(data: bytes) -> int:
 
 def servo_frame(name: str, **signals: float) -> can.Message:
     """A servo frame (SERVO_CMD or SERVO_STATUS); its checksum is filled in here."""
-    m = database().get_message_by_name(name)
+    m = _message(name)
     values: dict[str, Any] = {**signals, "Checksum": 0}
-    first = m.encode(values, scaling=True, strict=True)
-    values["Checksum"] = _servo_checksum(first)
-    return can.Message(arbitration_id=m.frame_id, is_extended_id=False, data=m.encode(values))
+    values["Checksum"] = _servo_checksum(_encode(m, values))
+    return can.Message(arbitration_id=m.frame_id, is_extended_id=False, data=_encode(m, values))
 
 
 def decode(msg: can.Message) -> Frame:

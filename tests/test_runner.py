@@ -95,7 +95,7 @@ def test_corridor_optimal_beats_its_baseline(tmp_path):
 def test_a_physical_car_without_its_bus_fails_fast_with_a_clear_message(tmp_path):
     scenario = tmp_path / "physical.yaml"
     scenario.write_text(
-        "map: merge\nvehicles:\n"
+        "map: merge\nmocap: {system: vicon, hostname: 127.0.0.1}\nvehicles:\n"
         "  - {id: '1', path: main, physical: true, can_interface: socketcan,"
         " can_channel: can0}\n"
     )

@@ -42,8 +42,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--y", type=float, default=0.0, help="start y [m]")
     parser.add_argument("--yaw", type=float, default=0.0, help="start heading [deg]")
     parser.add_argument("--vesc-id", type=int, default=1)
-    parser.add_argument("--physics-hz", type=float, default=200.0)
-    parser.add_argument("--truth-hz", type=float, default=100.0)
+    parser.add_argument("--physics-hz", type=float, default=200.0, help="integration rate")
+    parser.add_argument("--truth-hz", type=float, default=100.0,
+                        help="ground-truth rate; the process wakes this often")
     parser.add_argument("--status-hz", type=float, default=50.0, help="VESC STATUS rate")
     parser.add_argument("--status4-hz", type=float, default=50.0)
     parser.add_argument("--status5-hz", type=float, default=50.0)
@@ -94,25 +95,26 @@ def run(args: argparse.Namespace) -> int:
 
 def _loop(car: VirtualCar, bus: can.BusABC, truth: Publisher[TruthPose], body_name: str,
           args: argparse.Namespace, stop: threading.Event) -> None:
+    """Wake at the truth rate and integrate the physics in steps of 1/physics_hz in between;
+    between wake-ups, wait on the bus, so a command is applied the moment it arrives."""
     dt = 1.0 / args.physics_hz
-    truth_period = 1.0 / args.truth_hz
+    steps = max(1, round(args.physics_hz / args.truth_hz))
+    period = steps * dt
     next_tick = time.monotonic()
-    next_truth = next_tick
     while not stop.is_set():
         now = time.monotonic()
-        while (msg := bus.recv(0.0)) is not None:
-            for reply in car.receive(msg, now):
-                bus.send(reply)
-        car.step(dt, now)
-        for frame in car.due_frames(now):
-            bus.send(frame)
-        if now >= next_truth:
-            next_truth += truth_period
-            b = car.body
-            truth.put(TruthPose(truth.header(), body_name, b.x, b.y, b.yaw, v=b.v))
-        next_tick += dt
-        wait = next_tick - time.monotonic()
-        if wait > 0:
-            time.sleep(wait)
-        elif wait < -0.1:  # far behind (machine stalled): skip ahead, do not sprint
+        for i in range(steps):
+            t = now - (steps - 1 - i) * dt
+            car.step(dt, t)
+            for frame in car.due_frames(t):
+                bus.send(frame)
+        b = car.body
+        truth.put(TruthPose(truth.header(), body_name, b.x, b.y, b.yaw, v=b.v))
+        next_tick += period
+        if next_tick < time.monotonic() - 0.1:  # far behind (machine stalled): skip ahead
             next_tick = time.monotonic()
+        while (wait := next_tick - time.monotonic()) > 0:
+            msg = bus.recv(wait)
+            if msg is not None:
+                for reply in car.receive(msg, time.monotonic()):
+                    bus.send(reply)

@@ -27,7 +27,7 @@ class HardwareParams:
     status_hz: float = 50.0
     status4_hz: float = 50.0
     status5_hz: float = 50.0
-    servo_status_hz: float = 100.0
+    servo_status_hz: float = 50.0
 
 
 @dataclass(slots=True)

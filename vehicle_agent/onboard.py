@@ -243,8 +243,19 @@ def command_frames(cmd: DriveCommand, vesc_id: int, counter: int) -> list[can.Me
     return [motor, servo]
 
 
+STATUS_ID = (cf.STATUS << 8)  # the one frame the core uses, before its node id
+
+
 def take_frame(core: AgentCore, msg: can.Message, vesc_id: int, now_ns: int) -> bool:
-    """Feed a received frame to the core; False if it was not a frame of ours."""
+    """Feed a received frame to the core; False if it was not a frame of ours. Only the
+    motor controller's STATUS is decoded (the other status frames are for the log)."""
+    if msg.is_extended_id and msg.arbitration_id == STATUS_ID | vesc_id or not (
+            msg.is_extended_id and msg.arbitration_id >> 8 in cf.VESC_STATUS_COMMANDS):
+        return _take(core, msg, vesc_id, now_ns)
+    return True
+
+
+def _take(core: AgentCore, msg: can.Message, vesc_id: int, now_ns: int) -> bool:
     try:
         frame = cf.decode(msg)
     except cf.FrameError:

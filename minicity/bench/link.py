@@ -1,9 +1,10 @@
 """`minicity bench link --json`: one-way latency between two processes, 200 B messages.
 
 A publisher process stamps each message with its creation time; a subscriber process takes
-receive time minus that stamp (one clock: same machine). Measured over the default peer mesh
-and through the router (client mode) side by side in one run; the top-level `p50_ms` and
-`p99_ms` are the default (peer) path. Encoding, validation and the fault layer are included.
+receive time minus that stamp (one clock: same machine). Measured peer to peer and through the
+router (client mode, what the experiment runner uses) side by side in one run; the top-level
+`p50_ms` and `p99_ms` are the peer-to-peer path. Encoding, validation and the fault layer are
+included.
 """
 
 from __future__ import annotations
@@ -35,7 +36,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     with LocalNet() as net:
-        peer = _measure(net, "peer", args.count, args.rate, args.size, [])
+        peer = _measure(net, "peer", args.count, args.rate, args.size,
+                        ["--mode", "peer", "--listen", "tcp/127.0.0.1:0"])
         routed = _measure(net, "client", args.count, args.rate, args.size, ["--mode", "client"])
     emit({
         "bench": "link",
