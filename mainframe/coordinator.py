@@ -1,0 +1,222 @@
+"""One coordinator per control zone: first-come-first-served planning against stored plans.
+
+The coordinator is the zone's memory (the paper's road-side unit). A CAV entering the zone
+asks for a plan; the coordinator turns the zone's geometry and the plans it holds into the
+constraints of that request, plans it with `mainframe.planning.plan`, stores the result, and
+forgets it when the CAV exits. Which constraints a new CAV i on path P gets:
+
+- rear-end with the immediate predecessor on P (the last one planned there: FCFS, one lane);
+- each crossing of P with a path Q: a lateral constraint with every CAV held on Q;
+- each merge of Q into P: a merge constraint (lateral at the merge point, then rear-end on
+  the shared rest, in whichever order) with every CAV held on Q;
+- each diverge of P and Q: rear-end until the split with the last CAV on Q, if it entered
+  after P's predecessor (earlier ones are ahead of that predecessor: transitivity) — unless P
+  and Q merged earlier in the zone, where the merge constraint has already ordered them.
+
+A CAV that got no plan falls back to a safe behaviour outside the coordinator's knowledge, so
+until it exits (or gets a plan) it blocks its path: later CAVs on that path get no plan
+either, rather than one that ignores the car ahead of them.
+
+Pure and in-process; queries and answers are flat dataclasses of strings, floats and bools
+so a Zenoh queryable can carry them as they are.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+from mainframe.feasibility import Limits
+from mainframe.planning import (
+    CAR_LENGTH,
+    LateralConstraint,
+    MergeConstraint,
+    NoPlan,
+    PlanRequest,
+    RearConstraint,
+    plan,
+)
+from mainframe.safety import Safety
+from mainframe.trajectory import Trajectory
+from mainframe.zone import Conflict, Zone
+
+
+@dataclass(frozen=True, slots=True)
+class PlanQuery:
+    """A CAV at its zone entry asking for a plan."""
+
+    vehicle: str
+    path: str
+    t0: float  # [s] zone entry time, from a run-local origin (see Coordinator)
+    v0: float  # [m/s] entry speed
+    length: float = CAR_LENGTH  # [m]
+
+
+@dataclass(frozen=True, slots=True)
+class PlanAnswer:
+    """The coordinator's answer: a plan p(τ) = aτ³ + bτ² + cτ + d on [t0, tf], or why not.
+
+    When `feasible` is false, tf and the coefficients are 0 and `reason` says why; `binding`
+    names what fixed T (or ruled every T out), e.g. "lateral:car7@n2:A" or "vmax".
+    """
+
+    vehicle: str
+    path: str
+    feasible: bool
+    t0: float  # [s]
+    tf: float  # [s]
+    a: float  # [m/s³]
+    b: float  # [m/s²]
+    c: float  # [m/s]
+    d: float  # [m]
+    binding: str
+    reason: str = ""
+
+
+@dataclass(frozen=True, slots=True)
+class StoredPlan:
+    """A plan the coordinator holds until its CAV exits."""
+
+    vehicle: str
+    path: str
+    length: float  # [m]
+    trajectory: Trajectory
+
+
+class Coordinator:
+    """FCFS planning for one zone; `plan` one query at a time or `plan_all` a batch.
+
+    Times are float seconds from a run-local origin (e.g. the scenario start), never Unix
+    seconds: at 1.7e9 s a float resolves only 0.24 µs, coarser than the planner's 1 ns step
+    to the safe side of each threshold. The shell converts the messages' Unix nanoseconds.
+    """
+
+    def __init__(self, zone: Zone, limits: Limits, safety: Safety) -> None:
+        self.zone = zone
+        self.limits = limits
+        self.safety = safety
+        self._held: dict[str, StoredPlan] = {}  # insertion order = planning order
+        self._unplanned: dict[str, PlanQuery] = {}  # refused, still in the zone
+
+    @property
+    def held(self) -> tuple[StoredPlan, ...]:
+        """The plans held, in planning order."""
+        return tuple(self._held.values())
+
+    def plan_all(self, queries: Iterable[PlanQuery]) -> list[PlanAnswer]:
+        """Plan a batch first-come-first-served: by entry time, ties by vehicle id."""
+        return [self.plan(q) for q in sorted(queries, key=lambda q: (q.t0, q.vehicle))]
+
+    def plan(self, query: PlanQuery) -> PlanAnswer:
+        """Plan `query` against every plan held and hold the result if there is one.
+
+        Raises ValueError for an unknown path, a vehicle already held, or a query that
+        entered before a CAV already planned on its lane (that would break FCFS).
+        """
+        request, names = self.request(query)
+        blocker = next(
+            (q.vehicle for q in self._unplanned.values()
+             if q.path == query.path and q.vehicle != query.vehicle and q.t0 <= query.t0),
+            None,
+        )  # fmt: skip
+        if blocker is not None:
+            return self._refuse(query, f"rear:{blocker}", f"{blocker} is ahead without a plan")
+        result = plan(request)
+        binding = _rename(result.binding, names)
+        if isinstance(result, NoPlan):
+            return self._refuse(query, binding, result.reason.replace(result.binding, binding))
+        traj = result.trajectory
+        self._unplanned.pop(query.vehicle, None)
+        self._held[query.vehicle] = StoredPlan(query.vehicle, query.path, query.length, traj)
+        return PlanAnswer(
+            query.vehicle, query.path, True, traj.t0, traj.tf, traj.a, traj.b, traj.c, traj.d,
+            binding,
+        )  # fmt: skip
+
+    def _refuse(self, query: PlanQuery, binding: str, reason: str) -> PlanAnswer:
+        """No plan: the CAV stays in the zone unplanned (and blocks its path) until it exits."""
+        self._unplanned[query.vehicle] = query
+        return PlanAnswer(
+            query.vehicle, query.path, False, query.t0, 0.0, 0.0, 0.0, 0.0, 0.0, binding, reason
+        )
+
+    def exit(self, vehicle: str) -> None:
+        """Forget `vehicle` (it left the zone); unknown vehicles are ignored."""
+        self._held.pop(vehicle, None)
+        self._unplanned.pop(vehicle, None)
+
+    def request(self, query: PlanQuery) -> tuple[PlanRequest, dict[str, str]]:
+        """The planning request for `query`, and its constraint labels as vehicle@node names."""
+        if query.path not in self.zone.paths:
+            raise ValueError(f"path {query.path!r} is not in zone {self.zone.id!r}")
+        if query.vehicle in self._held:
+            raise ValueError(f"{query.vehicle!r} already holds a plan in zone {self.zone.id!r}")
+        on_path = self._on(query.path)
+        if on_path and on_path[-1].trajectory.t0 > query.t0:
+            raise ValueError(
+                f"{query.vehicle!r} entered at {query.t0} s, before {on_path[-1].vehicle!r} "
+                f"which is already planned on {query.path!r}: out of FCFS order"
+            )
+        ahead = on_path[-1] if on_path else None
+        rear: list[RearConstraint] = []
+        lateral: list[LateralConstraint] = []
+        merge: list[MergeConstraint] = []
+        names: dict[str, str] = {}
+        if ahead is not None:
+            names[f"rear:{len(rear)}"] = f"rear:{ahead.vehicle}"
+            rear.append(RearConstraint(ahead.trajectory, ahead.length))
+        for con in self.zone.conflicts_of(query.path):
+            others = self._on(con.path_j)
+            if con.kind == "cross":
+                for other in others:
+                    names[f"lateral:{len(lateral)}"] = f"lateral:{other.vehicle}@{con.node}"
+                    lateral.append(LateralConstraint(other.trajectory, con.s_i, con.s_j))
+            elif con.kind == "merge":
+                for other in others:
+                    names[f"merge:{len(merge)}"] = f"merge:{other.vehicle}@{con.node}"
+                    merge.append(MergeConstraint(other.trajectory, other.length, con.s_i, con.s_j))
+            elif others and not _joined_before(self.zone, query.path, con):
+                # diverge of lanes shared from the zone entry (after a merge inside the zone,
+                # the merge constraint already orders the two and keeps them apart)
+                last = others[-1]
+                entered_after = ahead is None or last.trajectory.t0 > ahead.trajectory.t0
+                if last.trajectory.t0 > query.t0:
+                    raise ValueError(
+                        f"{query.vehicle!r} entered before {last.vehicle!r} on the lane it "
+                        f"shares with {con.path_j!r}: out of FCFS order"
+                    )
+                if entered_after:  # vacuous once `last` has passed the split
+                    names[f"rear:{len(rear)}"] = f"rear:{last.vehicle}@{con.node}"
+                    offset = con.s_j - con.s_i
+                    rear.append(RearConstraint(last.trajectory, last.length, offset, con.s_j))
+        request = PlanRequest(
+            S=self.zone.paths[query.path].length,
+            v0=query.v0,
+            t0=query.t0,
+            limits=self.limits,
+            safety=self.safety,
+            rear=tuple(rear),
+            lateral=tuple(lateral),
+            merge=tuple(merge),
+            length=query.length,
+        )
+        return request, names
+
+    def _on(self, path: str) -> list[StoredPlan]:
+        return [p for p in self._held.values() if p.path == path]
+
+
+def _joined_before(zone: Zone, path: str, diverge: Conflict) -> bool:
+    """Whether `path` merged with the diverging path earlier in the zone."""
+    return any(c.kind == "merge" and c.path_j == diverge.path_j and c.s_i < diverge.s_i
+               for c in zone.conflicts_of(path))
+
+
+def _rename(binding: str, names: dict[str, str]) -> str:
+    """ "lateral:3:A" → "lateral:car7@n2:A" using the request's labels."""
+    kind, _, rest = binding.partition(":")
+    index, _, part = rest.partition(":")
+    name = names.get(f"{kind}:{index}")
+    if name is None:
+        return binding
+    return f"{name}:{part}" if part else name
