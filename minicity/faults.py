@@ -14,6 +14,7 @@ import time
 import zlib
 from collections.abc import Sequence
 
+import msgspec
 import zenoh
 
 from schemas.admin import FaultRule, FaultRuleSet, RuleCounters
@@ -188,3 +189,10 @@ def check_rule(rule: FaultRule) -> None:
     for i, (a, b) in enumerate(rule.blackouts):
         if b <= a:
             raise ValueError(f"blackouts[{i}]: end {b} must be after start {a}")
+
+
+def rule_under(rule: FaultRule, prefix: str) -> FaultRule:
+    """A rule whose key is written relative to the prefix (`mocap/**`) made absolute."""
+    if rule.key.startswith(prefix + "/") or rule.key.startswith("**"):
+        return rule
+    return msgspec.structs.replace(rule, key=f"{prefix}/{rule.key}")

@@ -25,13 +25,15 @@ from mainframe.results import compute, read_log
 from mainframe.scenario import Scenario, load_scenario
 from mainframe.world import World
 from minicity.errors import InputError, MinicityError
+from minicity.faults import rule_under
 from minicity.link import Link
 from minicity.localnet import LocalNet
 from minicity.mcaplog import McapLog
 from minicity.shell import setup_logging
 from minicity.sim import EPOCH_NS, Sim
 from minicity.supervisor import Child, ProcessGroup, minicity_argv
-from schemas.keys import ESTOP, MAINFRAME_STATUS, RUN_CONTROL, Keys
+from schemas.admin import FaultRuleSet
+from schemas.keys import ESTOP, FAULT_RULES, MAINFRAME_STATUS, RUN_CONTROL, Keys
 from schemas.mainframe import MainframeStatus, RunControl
 from schemas.vehicle import EStop
 from vehicle_agent.bus import open_car_bus
@@ -162,6 +164,11 @@ def _hil_run(net: LocalNet, link: Link, scenario: Scenario, k: int, seed: int, l
         status: list[MainframeStatus] = []
         link.subscribe(MAINFRAME_STATUS, status.append)
         control.wait_matched(5)
+        if spec.faults:  # the scenario's fault rules, in every process, from the run's epoch
+            rules = link.publisher(FAULT_RULES)
+            rules.wait_matched(5)
+            rules.put(FaultRuleSet(rules.header(), version=epoch // 1_000_000, epoch_ns=epoch,
+                                   rules=[rule_under(r, link.keys.prefix) for r in spec.faults]))
         control.put(RunControl(control.header(), "start", k, seed, epoch))
         try:
             _progress(scenario, epoch, status, children, k, total)

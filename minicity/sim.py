@@ -3,14 +3,18 @@
 The same cores as in `hil` — CAV mode machines, coordinators and planner, baselines, the agents'
 onboard cores, the motor/servo/body emulators, the mocap camera model — in one process, faster
 than real time. They talk through the same messages (references are built and encoded as in
-the mainframe, commands become the same CAN frames) and the log is the same kind of MCAP file,
-so one results module reads both modes.
+the mainframe, commands become the same CAN frames), through the scenario's fault rules (each
+receiver its own, as in the link; delays on the virtual clock), and the log is the same kind of
+MCAP file, so one results module reads both modes.
 """
 
 from __future__ import annotations
 
+import heapq
+import itertools
 import math
 import random
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
@@ -18,15 +22,16 @@ from mainframe.cav import NS, Event
 from mainframe.messages import event_message, reference_message
 from mainframe.scenario import Scenario
 from mainframe.world import World
+from minicity.faults import FaultChannel, FaultEngine, rule_under
 from minicity.mcaplog import McapLog
 from mocap_bridge.camera import EmulatedCamera, TruthState, follow_truth
 from mocap_bridge.config import Emulation, Noise
 from mocap_bridge.observation import quaternion_yaw
 from schemas import codec
 from schemas.header import Header
-from schemas.keys import REFERENCE, RUN_CONTROL, TRUTH, ZONE_EVENT
+from schemas.keys import MOCAP, REFERENCE, RUN_CONTROL, TRUTH, ZONE_EVENT
 from schemas.mainframe import RunControl
-from schemas.vehicle import MocapPose, TruthPose
+from schemas.vehicle import MocapPose, Reference, TruthPose
 from vehicle_agent.body import Body
 from vehicle_agent.hardware import VirtualCar
 from vehicle_agent.onboard import AgentCore, command_frames, take_frame
@@ -77,6 +82,12 @@ class Sim:
         self.log = log
         self._seq = 0
         self._logged: dict[str, int] = {}
+        self._rules = [rule_under(r, self.keys.prefix) for r in scenario.spec.faults]
+        self._engines: dict[str, FaultEngine] = {}
+        self._channels: dict[tuple[str, str], FaultChannel] = {}
+        self._due: list[tuple[int, int, Callable[..., None], tuple[object, ...]]] = []
+        self._order = itertools.count()
+        self._others = self.world.others()
 
     def _header(self, source: str, now_ns: int) -> Header:
         self._seq += 1
@@ -89,7 +100,6 @@ class Sim:
         next_truth = now
         next_baseline = now
         done_at: int | None = None
-        others = self.world.others()
         self._control_message("start", now)
         while now < end:
             now += PHYSICS_DT_NS
@@ -107,20 +117,15 @@ class Sim:
                 self.world.step_baselines()
             for obs in self.camera.step(now, self._truth):
                 car = self.cars[obs.body.removeprefix("car")]
-                yaw = quaternion_yaw(obs.qx, obs.qy, obs.qz, obs.qw)
-                car.agent.on_pose(MocapPose(self._header("mocap/sim", now), car.body,
-                                            obs.frame, obs.capture_ns, obs.x, obs.y, obs.z,
-                                            obs.qx, obs.qy, obs.qz, obs.qw))
-                cav = self.world.cavs[car.id]
-                cav.on_pose(obs.x, obs.y, yaw, obs.capture_ns)
-                ref = cav.step(now, others)
-                if ref is not None:
-                    msg = reference_message(ref, self._header("mainframe/sim", now), now)
-                    car.agent.on_reference(msg)
-                    self.log.write(self.keys.key(REFERENCE, car=car.id), codec.encode(msg),
-                                   now)
-                if now - car.last_control_ns >= CONTROL_PERIOD_NS * 3 // 4:
-                    self._control(car, now)
+                msg = MocapPose(self._header("mocap/sim", now), car.body, obs.frame,
+                                obs.capture_ns, obs.x, obs.y, obs.z, obs.qx, obs.qy, obs.qz,
+                                obs.qw)
+                key = self.keys.key(MOCAP, body=car.body)
+                self._send(f"agent/{car.id}", key, now, self._agent_pose, car, msg)
+                self._send("mainframe/main", key, now, self._mainframe_pose, car, msg)
+            while self._due and self._due[0][0] <= now:
+                _, _, fn, args = heapq.heappop(self._due)
+                fn(now, *args)
             for car in self.cars.values():  # the agents' deadline steps (no pose)
                 if now - car.last_control_ns >= CONTROL_PERIOD_NS * 3 // 2:
                     self._control(car, now)
@@ -131,6 +136,38 @@ class Sim:
                 break
         self._control_message("stop", now)
         return [e for c in self.world.cavs.values() for e in c.events]
+
+    # --- message passing, through the scenario's fault rules -------------------------------
+    def _send(self, node: str, key: str, now: int, fn: Callable[..., None], *args: object) -> None:
+        """Deliver to `node` now, later or never, as the fault rules for it say."""
+        channel = self._channels.get((node, key))
+        if channel is None:
+            engine = self._engines.setdefault(node, FaultEngine(node, self._rules, self.epoch_ns))
+            channel = self._channels[(node, key)] = engine.channel(f"sim:{key}", "receive")
+        delays = channel.decide(key, now)
+        for d in (0.0,) if delays is None else delays:
+            if d <= 0.0:
+                fn(now, *args)
+            else:
+                heapq.heappush(self._due, (now + int(d * NS), next(self._order), fn, args))
+
+    def _agent_pose(self, now: int, car: SimCar, msg: MocapPose) -> None:
+        car.agent.on_pose(msg)
+        if now - car.last_control_ns >= CONTROL_PERIOD_NS * 3 // 4:
+            self._control(car, now)
+
+    def _mainframe_pose(self, now: int, car: SimCar, msg: MocapPose) -> None:
+        cav = self.world.cavs[car.id]
+        cav.on_pose(msg.x, msg.y, quaternion_yaw(msg.qx, msg.qy, msg.qz, msg.qw), msg.capture_ns)
+        ref = cav.step(now, self._others)
+        if ref is not None:
+            out = reference_message(ref, self._header("mainframe/sim", now), now)
+            key = self.keys.key(REFERENCE, car=car.id)
+            self.log.write(key, codec.encode(out), now)
+            self._send(f"agent/{car.id}", key, now, self._agent_reference, car, out)
+
+    def _agent_reference(self, now: int, car: SimCar, msg: Reference) -> None:
+        car.agent.on_reference(msg)
 
     def _control_message(self, command: Literal["start", "stop"], now: int) -> None:
         msg = RunControl(self._header("runner/sim", now), command, self.run_number, self.seed,
