@@ -32,8 +32,6 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "plan": ("mainframe.plan_cli", "plan minimal exit times for requests in a JSONL file"),
     "map": ("mainframe.map_cli", "inspect and draw road maps"),
     "mocap": ("mocap_bridge.cli", "motion-capture bridge: emulated, real (motioncapture) or mixed"),
-    "drone-emulator": ("vehicle_agent.drone_emulator_cli", "one virtual drone: autopilot, body"),
-    "aerial-agent": ("vehicle_agent.aerial_agent_cli", "a drone's agent: Zenoh commands ↔ MAVLink"),
 }
 
 

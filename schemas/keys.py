@@ -12,7 +12,7 @@ import re
 from dataclasses import dataclass, field
 from typing import Any, Generic, TypeVar
 
-from schemas import admin, aerial, foxglove, mainframe, mocap, vehicle
+from schemas import admin, foxglove, mainframe, mocap, vehicle
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -122,14 +122,6 @@ MAINFRAME_STATUS = Topic("mainframe/status", type=mainframe.MainframeStatus,
                          schema_name="minicity.MainframeStatus")
 RUN_CONTROL = Topic("admin/run", type=mainframe.RunControl, schema_name="minicity.RunControl")
 
-# Aerial agents (one per drone): high-level commands in, every outcome and the status out.
-DRONE_COMMAND = Topic("drone/{drone}/command", type=aerial.DroneCommand,
-                      schema_name="minicity.DroneCommand", express=True)
-DRONE_RESULT = Topic("drone/{drone}/result", type=aerial.CommandResult,
-                     schema_name="minicity.CommandResult")
-DRONE_STATUS = Topic("drone/{drone}/status", type=aerial.DroneStatus,
-                     schema_name="minicity.DroneStatus")
-
 LINK_REPORT = Service("admin/link/{kind}/{id}", request=admin.LinkQuery, reply=admin.LinkReport)
 
 ALIVE = Token("alive/{kind}/{id}")
@@ -150,9 +142,6 @@ TOPICS: tuple[Topic[Any], ...] = (
     ZONE_EVENT,
     MAINFRAME_STATUS,
     RUN_CONTROL,
-    DRONE_COMMAND,
-    DRONE_RESULT,
-    DRONE_STATUS,
 )
 PLAN = Service("coord/{zone}/plan", request=mainframe.PlanQueryMsg, reply=mainframe.PlanAnswerMsg)
 
