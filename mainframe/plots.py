@@ -17,10 +17,10 @@ from mainframe.scenario import Scenario  # noqa: E402
 COLORS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
 
 
-def _zone_tracks(scenario: Scenario, mcap: Path, window: tuple[int, int]
+def _zone_tracks(scenario: Scenario, mcap: Path, window: tuple[int, int], prefix: str
                  ) -> tuple[dict[str, list[tuple[float, float, float]]], int]:
     """Per vehicle: (t [s from epoch], zone-local s of the front bumper, v) inside zones."""
-    log = read_log(mcap, "minicity", *window)
+    log = read_log(mcap, prefix, *window)
     out: dict[str, list[tuple[float, float, float]]] = {}
     for v in scenario.spec.vehicles:
         path = scenario.road.paths[v.path]
@@ -40,9 +40,9 @@ def _zone_tracks(scenario: Scenario, mcap: Path, window: tuple[int, int]
 
 
 def plot_all(scenario: Scenario, mcap: Path, windows: list[tuple[int, int]],
-             results: list[dict[str, Any]], out: Path) -> list[Path]:
+             results: list[dict[str, Any]], out: Path, prefix: str = "minicity") -> list[Path]:
     """Write the three figures of the first run (exit times: every run) into `out`."""
-    tracks, _ = _zone_tracks(scenario, mcap, windows[0])
+    tracks, _ = _zone_tracks(scenario, mcap, windows[0], prefix)
     paths = sorted({v.path for v in scenario.spec.vehicles})
     by_path = {p: [v.id for v in scenario.spec.vehicles if v.path == p] for p in paths}
     files = []

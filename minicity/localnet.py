@@ -34,12 +34,14 @@ class LocalNet:
     every process a link to every other — measured on 2 cores, 30 idle peers took 99 % of a
     core between them, 30 idle clients 18 % — while a hop through the router adds ~0.08 ms.
     A context manager: entering starts the router and waits until it is alive; leaving stops
-    every process spawned through it.
+    every process spawned through it. With `join`, no router is started: the processes join
+    the one already listening there (a lab's, or a test's).
     """
 
     def __init__(self, log_dir: str | Path | None = None, prefix: str | None = None,
-                 mode: Literal["client", "peer"] = "client") -> None:
-        self.endpoint = f"tcp/127.0.0.1:{free_port()}"
+                 mode: Literal["client", "peer"] = "client", join: str | None = None) -> None:
+        self.joined = join is not None
+        self.endpoint = join or f"tcp/127.0.0.1:{free_port()}"
         self.prefix = prefix or f"t{uuid.uuid4().hex[:10]}"
         listen = [] if mode == "client" else ["tcp/127.0.0.1:0"]
         self.config = LinkConfig(mode=mode, connect=[self.endpoint], listen=listen,
@@ -54,6 +56,9 @@ class LocalNet:
         return msgspec.structs.replace(self.config, mode="client", listen=[])
 
     def __enter__(self) -> LocalNet:
+        if self.joined:
+            with Link(self.client_config, "cli", "localnet", follow_faults=False):
+                return self  # a client fails to open unless the router is there
         self.router = self.spawn("router", "router", "--listen", self.endpoint,
                                  expected_exit=False)
         deadline = time.monotonic() + 15.0

@@ -55,6 +55,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--runs", type=int, help="number of runs (default: the scenario's)")
     parser.add_argument("--variant", help="one of the scenario's variants (e.g. baseline)")
     parser.add_argument("--no-plots", action="store_true")
+    parser.add_argument("--connect", metavar="ENDPOINT",
+                        help="hil: join the Zenoh router there (a lab's) instead of starting a "
+                             "private one on loopback")
+    parser.add_argument("--prefix", default="minicity", help="key prefix of the run")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -70,21 +74,22 @@ def run(args: argparse.Namespace) -> int:
     _raise_on_sigterm()
     try:
         if args.mode == "sim":
-            windows = _run_sim(scenario, seeds, mcap)
+            windows = _run_sim(scenario, seeds, mcap, args.prefix)
         else:
-            windows = _run_hil(scenario, seeds, out, mcap, args.variant)
+            windows = _run_hil(scenario, seeds, out, mcap, args.variant, args.connect,
+                               args.prefix)
     except RunFailedError as exc:
         print(f"minicity run: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print("minicity run: interrupted; every process stopped", file=sys.stderr)
         return 130
-    results = [compute(scenario, read_log(mcap, "minicity", a, b), args.mode, seed)
+    results = [compute(scenario, read_log(mcap, args.prefix, a, b), args.mode, seed)
                for seed, (a, b) in zip(seeds, windows, strict=True)]
     report = _aggregate(results)
     (out / "results.json").write_text(json.dumps(report, indent=2))
     if not args.no_plots:
-        plot_all(scenario, mcap, windows, results, out)
+        plot_all(scenario, mcap, windows, results, out, args.prefix)
     print(table(report))
     print(f"\nwrote {out / 'results.json'}, {mcap}" + ("" if args.no_plots else ", plots"))
     return 0
@@ -98,9 +103,10 @@ def _raise_on_sigterm() -> None:
 
 
 # --- sim --------------------------------------------------------------------------------------
-def _run_sim(scenario: Scenario, seeds: list[int], mcap: Path) -> list[tuple[int, int]]:
+def _run_sim(scenario: Scenario, seeds: list[int], mcap: Path,
+             prefix: str) -> list[tuple[int, int]]:
     windows = []
-    with McapLog(mcap, Keys("minicity"), metadata={"mode": "sim"}) as log_file:
+    with McapLog(mcap, Keys(prefix), metadata={"mode": "sim"}) as log_file:
         for k, seed in enumerate(seeds):
             epoch = EPOCH_NS + k * 3600 * NS  # runs an hour apart on the virtual clock
             t = time.perf_counter()
@@ -114,13 +120,13 @@ def _run_sim(scenario: Scenario, seeds: list[int], mcap: Path) -> list[tuple[int
 
 # --- hil --------------------------------------------------------------------------------------
 def _run_hil(scenario: Scenario, seeds: list[int], out: Path, mcap: Path,
-             variant: str | None) -> list[tuple[int, int]]:
+             variant: str | None, connect: str | None, prefix: str) -> list[tuple[int, int]]:
     for v in scenario.spec.vehicles:  # a physical car's bus must be there: fail fast
         if v.physical:
             open_car_bus(v.id, v.can_interface, v.can_channel).shutdown()
     windows = []
     logs = out / "logs"
-    with LocalNet(logs, prefix="minicity") as net:
+    with LocalNet(logs, prefix=prefix, join=connect) as net:
         recorder = net.spawn("recorder", "record", str(mcap), "--id", "rec", expected_exit=False)
         with Link(net.client_config, "runner", "main", follow_faults=False) as link:
             _wait_alive(link, {("recorder", "rec")}, [recorder], 20)

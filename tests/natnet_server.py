@@ -81,6 +81,21 @@ def free_udp_port() -> int:
         return int(s.getsockname()[1])
 
 
+def _follow_truth(bodies: list[str]) -> dict[str, tuple[float, float, float]]:
+    """The latest (x, y, yaw) of each body's ground truth, kept up to date from the link."""
+    latest: dict[str, tuple[float, float, float]] = {}
+    if not bodies:
+        return latest
+    from minicity.config import link_config
+    from minicity.link import Link
+    from schemas.keys import TRUTH
+
+    link = Link(link_config(), "natnet", "server", follow_faults=False)
+    for body in bodies:
+        link.subscribe(TRUTH, lambda t: latest.__setitem__(t.body, (t.x, t.y, t.yaw)), body=body)
+    return latest
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--names", default="Car07", help="comma-separated rigid-body names")
@@ -90,8 +105,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--speed", type=float, default=0.5, help="[m/s] on the circles")
     ap.add_argument("--untracked-every", type=int, default=0, help="body 0 untracked every K")
     ap.add_argument("--duration", type=float, default=30.0, help="[s] of streaming, then exit")
+    ap.add_argument("--from-truth", metavar="BODY", action="append", default=[],
+                    help="body i (in order) is the ground truth of emulated BODY (Zenoh "
+                         "truth/BODY, on the link the MINICITY_* variables name): a stand-in "
+                         "for a physical car seen by the cameras; repeatable")
     args = ap.parse_args(argv)
     names = args.names.split(",")
+    truth = _follow_truth(args.from_truth)
     data_port = args.data_port or free_udp_port()
     cmd = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     cmd.bind((LOCALHOST, args.command_port))
@@ -128,7 +148,13 @@ def main(argv: list[str] | None = None) -> int:
         stamp_ns = time.time_ns()
         bodies = []
         for i in range(len(names)):
-            x, y, yaw, _ = circle_pose(i, stamp_ns * 1e-9, speed=args.speed)
+            if i < len(args.from_truth):
+                seen = truth.get(args.from_truth[i])
+                if seen is None:
+                    continue  # not seen yet: left out of the frame, as cameras do
+                x, y, yaw = seen
+            else:
+                x, y, yaw, _ = circle_pose(i, stamp_ns * 1e-9, speed=args.speed)
             tracked = not (i == 0 and args.untracked_every and number % args.untracked_every == 0)
             counts["untracked"] += not tracked
             bodies.append((i + 1, (x, y, 0.1 * i, *yaw_quaternion(yaw)), tracked))
