@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 from mainframe.coordinator import PlanAnswer, PlanQuery
@@ -38,7 +38,7 @@ class Ref:
 
     kind: Literal["trajectory", "speed", "stop"]
     path: str
-    valid_until_ns: int = 0
+    valid_until_ns: int = 0  # set when sent (`CavCore.step`)
     s0: float = 0.0  # trajectory: rear-axle s at τ = 0
     t0_ns: int = 0
     tf_ns: int = 0
@@ -116,7 +116,9 @@ class CavParams:
     vmin: float = 0.15
     vmax: float = 0.5
     baseline_range: float = 2.0  # [m] the baseline controls from this far before the entry
-    ref_valid_s: float = 0.5  # [s] a speed reference is stale after this (mainframe gone)
+    ref_valid_s: float = 0.5  # [s] a reference is stale after this (mainframe or link gone)
+    renew_s: float = 0.2  # [s] a standing reference is sent again this often
+    speed_period_s: float = 0.05  # [s] speed set-points at 20 Hz
     retry_s: float = 0.5  # [s] between plan attempts in fallback
 
 
@@ -149,6 +151,8 @@ class CavCore:
     _next_retry_ns: int = 0
     _entered: bool = False
     _queued: Ref | None = None  # a plan to send when its run-up ends (after a fallback)
+    _current: Ref | None = None  # the reference that stands
+    _sent_ns: int = 0
 
     @property
     def path(self) -> Path:
@@ -187,7 +191,33 @@ class CavCore:
 
     # --- the step ---------------------------------------------------------------------
     def step(self, now_ns: int, others: Others) -> Ref | None:
-        """The reference to send now, or None to keep the last one."""
+        """The reference to send now, or None: nothing new and not yet time to renew it.
+
+        Every reference is valid for `ref_valid_s` only and renewed every `renew_s` while it
+        stands (speed set-points: sent at most every `speed_period_s`), so that a car whose
+        mainframe (or link) is gone stops on its own within about half a second.
+        """
+        ref = self._decide(now_ns, others)
+        p = self.params
+        if ref is not None:
+            same_kind = self._current is not None and self._current.kind == ref.kind
+            self._current = ref
+            if not (ref.kind == "speed" and same_kind and
+                    now_ns - self._sent_ns < p.speed_period_s * NS):
+                return self._emit(now_ns)
+            return None
+        if self._current is None:
+            return None
+        period = p.speed_period_s if self._current.kind == "speed" else p.renew_s
+        return self._emit(now_ns) if now_ns - self._sent_ns >= period * NS else None
+
+    def _emit(self, now_ns: int) -> Ref:
+        assert self._current is not None
+        self._sent_ns = now_ns
+        return replace(self._current, valid_until_ns=now_ns + int(self.params.ref_valid_s * NS))
+
+    def _decide(self, now_ns: int, others: Others) -> Ref | None:
+        """What the mode machine wants the car to do now, if anything new."""
         dt = min(0.2, (now_ns - self._last_ns) / NS) if self._last_ns else 0.0
         self._last_ns = now_ns
         if self.mode == "staged":
@@ -195,7 +225,7 @@ class CavCore:
                 return None
             self.mode = "release"
             self.zone = self.zones()[0] if self.zones() else None
-            return (self._release_ref(self.stage_s, self.start_ns, self.release_ns))
+            return self._release_ref(self.stage_s, self.start_ns, self.release_ns)
         if self.mode == "release":
             return self._approach(now_ns, others)
         if self.mode == "zone":
@@ -225,7 +255,7 @@ class CavCore:
             run_up %= self.path.length
         total = (t_entry - t_start) / NS
         t_acc = min(max(2.0 * (total - run_up / v), 1e-3), total)
-        return Ref("trajectory", self.path_id, t_entry + 30 * NS, s0=s_from, t0_ns=t_start,
+        return Ref("trajectory", self.path_id, s0=s_from, t0_ns=t_start,
                    tf_ns=t_start + int(t_acc * NS), b=v / (2.0 * t_acc))
 
     def _approach(self, now_ns: int, others: Others) -> Ref | None:
@@ -255,7 +285,7 @@ class CavCore:
         """The plan as a rear-axle reference: the planner's p is the front bumper's."""
         s0 = self.path.wrap(z.entry - self.params.front_offset)
         tf = self.epoch_ns + round(answer.tf * NS)
-        return Ref("trajectory", self.path_id, tf + 5 * NS, s0=s0,
+        return Ref("trajectory", self.path_id, s0=s0,
                    t0_ns=self.epoch_ns + round(answer.t0 * NS), tf_ns=tf,
                    a=answer.a, b=answer.b, c=answer.c, d=answer.d)
 
@@ -265,12 +295,12 @@ class CavCore:
             self.events.append(Event("plan", self.id, z.zone, now_ns, v0, answer, us))
             self.mode = "zone"
             self._entered = False
-            return (self._plan_ref(z, answer))
+            return self._plan_ref(z, answer)
         self.events.append(Event("no_plan", self.id, z.zone, now_ns, v0, answer, us))
         self.mode = "fallback"
         self._next_retry_ns = now_ns + int(self.params.retry_s * NS)
         stop_at = self.path.wrap(z.entry - self.params.front_offset - 0.05)
-        return (Ref("stop", self.path_id, stop_s=stop_at))
+        return Ref("stop", self.path_id, stop_s=stop_at)
 
     def _in_zone(self, now_ns: int, others: Others) -> Ref | None:
         z = self.zone
@@ -330,7 +360,7 @@ class CavCore:
         self._entered = False
         self.entry_speed = v_entry
         self._queued = self._plan_ref(z, answer)
-        return (self._release_ref(self.s, t_start, t0))
+        return self._release_ref(self.s, t_start, t0)
 
     def _cruise(self, now_ns: int, others: Others, dt: float) -> Ref | None:
         if self.mode == "cruise" and self.zone is not None:
@@ -344,8 +374,7 @@ class CavCore:
         if abs(self._v_cmd - self.v) > 0.1:
             self._v_cmd = self.v  # re-sync the integrator with the car
         self._v_cmd = max(0.0, self._v_cmd + a * dt)
-        return (Ref("speed", self.path_id, now_ns + int(self.params.ref_valid_s * NS),
-                              speed=self._v_cmd, accel=a))
+        return Ref("speed", self.path_id, speed=self._v_cmd, accel=a)
 
     def _baseline(self, now_ns: int, others: Others, dt: float) -> Ref | None:
         z = self.zone
@@ -363,8 +392,7 @@ class CavCore:
         if abs(self._v_cmd - self.v) > 0.1:
             self._v_cmd = self.v
         self._v_cmd = max(0.0, self._v_cmd + a * dt)
-        return (Ref("speed", self.path_id, now_ns + int(self.params.ref_valid_s * NS),
-                              speed=self._v_cmd, accel=a))
+        return Ref("speed", self.path_id, speed=self._v_cmd, accel=a)
 
     def _park_gap(self) -> float:
         """Distance to the park point: the end of an open path, the staging point of a loop."""

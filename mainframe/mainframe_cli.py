@@ -45,8 +45,7 @@ from schemas.mainframe import MainframeStatus, PlanAnswerMsg, PlanQueryMsg, RunC
 from schemas.vehicle import EStop, MocapPose, Reference, TruthPose, VehicleStatus
 
 log = logging.getLogger("minicity.mainframe")
-SPEED_REF_PERIOD_NS = 50_000_000  # speed references at 20 Hz
-REPEAT_NS = 1_000_000_000  # trajectories and stops are repeated every second
+POSE_STALE_NS = 500_000_000  # no pose for this long: stop renewing the car's reference
 MONITOR_PERIOD_S = 0.05
 
 
@@ -137,16 +136,19 @@ class Mainframe:
                           a.reason), a.compute_us
 
     def cav_thread(self, cav: CavCore, stop: threading.Event) -> None:
+        """Take the car's poses, step its mode machine, publish what it says, log its events.
+
+        Without a pose for `POSE_STALE_NS` the thread stops renewing the car's reference, so
+        the car stops on its own (its agent's watchdog has already stopped it by then)."""
         assert self.world is not None
         others = self.world.others(self._plan_over_link)
         poses = self.poses[cav.id]
         pub = self.refs[cav.id]
-        last_sent = None
-        last_sent_ns = 0
         logged = 0
+        last_pose = 0
         while not stop.is_set() and not self.stop_run.is_set():
             try:
-                pose = poses.get(timeout=0.05)
+                pose: MocapPose | None = poses.get(timeout=0.05)
             except queue.Empty:
                 pose = None
             now = time.time_ns()
@@ -158,18 +160,13 @@ class Mainframe:
                         break
                 yaw = quaternion_yaw(pose.qx, pose.qy, pose.qz, pose.qw)
                 cav.on_pose(pose.x, pose.y, yaw, pose.capture_ns)
+                last_pose = now
                 if not self.use_truth or cav.id in self.physical:
                     self.monitor.on_pose(cav.id, pose.capture_ns, pose.x, pose.y, yaw)
-            ref = cav.step(now, others) if cav.pose_ns else None
-            if ref is not None and (ref.kind != "speed" or last_sent is None or
-                                    last_sent.kind != "speed" or
-                                    now - last_sent_ns >= SPEED_REF_PERIOD_NS):
-                last_sent, last_sent_ns = ref, now
-                pub.put(reference_message(ref, pub.header(), now))
-            elif last_sent is not None and last_sent.kind != "speed" and (
-                    now - last_sent_ns >= REPEAT_NS):
-                last_sent_ns = now
-                pub.put(reference_message(last_sent, pub.header(), now))
+            if last_pose and now - last_pose < POSE_STALE_NS:
+                ref = cav.step(now, others)
+                if ref is not None:
+                    pub.put(reference_message(ref, pub.header(), now))
             while logged < len(cav.events):
                 event = cav.events[logged]
                 logged += 1
