@@ -1,0 +1,70 @@
+"""The scripted human in the station's seat: what it may do when. Pure.
+
+It drives only while it sees its own car (a pose at most `SEEN_MAX_AGE_NS` old; blind, it
+brakes), only from its start — at once, or `start_s` after the run's epoch when it waits for a
+run — and only among the cars it currently sees. Its path is the one given, or the one its
+car's first pose matches best.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from driver_station.human import Decision, HumanDriver, HumanParams, Seen
+from driver_station.tracks import BodyState, car_id
+from mainframe.roadmap import RoadMap
+
+NS = 1_000_000_000
+SEEN_MAX_AGE_NS = 300_000_000  # [ns] cars (and the own one) unseen for longer are not seen
+
+
+@dataclass(frozen=True, slots=True)
+class Seat:
+    """What the station sends for the scripted driver this period."""
+
+    speed: float  # [m/s]
+    steer: float  # [rad]
+    deadman: bool  # false: brake (blind, or not started yet)
+
+
+@dataclass(slots=True)
+class ScriptedSeat:
+    road: RoadMap
+    params: HumanParams
+    seed: int
+    own_body: str
+    path: str | None = None  # None: matched from the first pose
+    start_s: float | None = None  # wait for a run, drive from its epoch + this [s]
+    epoch_ns: int | None = None  # the run's epoch, once it started
+    driver: HumanDriver | None = None
+    decision: Decision | None = None
+    _steer: float = field(default=0.0)
+
+    def __post_init__(self) -> None:
+        if self.path is not None:
+            self.driver = HumanDriver(self.road.paths[self.path], self.params, self.seed)
+
+    def started(self, now_ns: int) -> bool:
+        if self.start_s is None:
+            return True
+        return self.epoch_ns is not None and now_ns >= self.epoch_ns + self.start_s * NS
+
+    def step(self, now_ns: int, bodies: list[BodyState]) -> Seat:
+        own = next((b for b in bodies if b.body == self.own_body), None)
+        if own is None or now_ns - own.t_ns > SEEN_MAX_AGE_NS:
+            self.decision = None
+            return Seat(0.0, self._steer, False)  # blind: brake, wheel held where it was
+        if self.driver is None:
+            self.path, _ = self.road.match(own.x, own.y, own.yaw)
+            self.driver = HumanDriver(self.road.paths[self.path], self.params, self.seed)
+        others = [Seen(cid, b.x, b.y, b.yaw, b.v) for b in bodies
+                  if b.body != self.own_body and now_ns - b.t_ns <= SEEN_MAX_AGE_NS
+                  and (cid := car_id(b.body)) is not None]
+        me = Seen(car_id(own.body) or own.body, own.x, own.y, own.yaw, own.v)
+        d = self.driver.step(now_ns / NS, me, others)
+        self.decision = d
+        self._steer = d.steer
+        if not self.started(now_ns):
+            self.driver.speed = 0.0  # it pulls away from rest when its time comes
+            return Seat(0.0, d.steer, False)
+        return Seat(d.speed, d.steer, True)
