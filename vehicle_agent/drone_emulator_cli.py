@@ -1,0 +1,156 @@
+"""`minicity drone-emulator --drone 3`: one virtual drone — autopilot and airframe — as a process.
+
+A MAVLink 2 vehicle (ardupilotmega dialect, MAV_TYPE_QUADROTOR, system id = the drone id) on
+UDP, by default `udpin:127.0.0.1:<14560 + drone>`: it talks to whoever sends it a packet (the
+aerial agent, a ground station) and waits for them to speak first, like a real autopilot
+behind a telemetry link. The autopilot core (`autopilot.py`) and the airframe
+(`drone_dynamics.py`) are stepped at `--physics-hz` on a steady clock; between steps the
+process sleeps in `select` on its socket, so a packet is taken the moment it arrives. The
+airframe's ground truth goes out on `<prefix>/truth/drone<id>` for the mocap emulator; on
+Zenoh it listens to nothing: it is hardware. It prints one JSON line when ready and one with
+its counters when it stops.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import random
+import select
+import threading
+import time
+
+from pymavlink.dialects.v20 import ardupilotmega as mav
+
+from minicity.config import add_link_args, link_config
+from minicity.errors import InputError
+from minicity.link import Link, Publisher
+from minicity.shell import setup_logging, stop_event
+from schemas.keys import TRUTH
+from schemas.vehicle import TruthPose
+from vehicle_agent.autopilot import Autopilot, AutopilotParams
+from vehicle_agent.drone_dynamics import Drone, DroneParams
+from vehicle_agent.drone_mavlink import MavlinkUdp, default_endpoint, parse_endpoint
+from vehicle_agent.drone_vehicle import VehicleMavlink
+
+log = logging.getLogger("minicity.drone_emulator")
+NS = 1_000_000_000
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--drone", required=True, type=int, help="drone id, 1–250 (its system id)")
+    parser.add_argument("--mavlink", metavar="ENDPOINT",
+                        help="udpin:HOST:PORT (default udpin:127.0.0.1:<14560 + drone>)")
+    parser.add_argument("--body", help="mocap body name (default drone<id>)")
+    parser.add_argument("--x", type=float, default=0.0, help="start x on the floor [m]")
+    parser.add_argument("--y", type=float, default=0.0, help="start y [m]")
+    parser.add_argument("--yaw", type=float, default=0.0, help="start heading [deg]")
+    parser.add_argument("--physics-hz", type=float, default=100.0, help="[Hz]")
+    parser.add_argument("--truth-hz", type=float, default=100.0, help="[Hz]")
+    parser.add_argument("--position-source", choices=["vision", "internal"], default="vision",
+                        help="vision: the EKF needs VISION_POSITION_ESTIMATE (as on the lab's "
+                        "drones); internal: always has a position")
+    parser.add_argument("--link-timeout", type=float, default=5.0,
+                        help="GCS heartbeat lost this long → failsafe [s] (FS_GCS_TIMEOUT; keep "
+                        "it ≥ 2 heartbeat periods)")
+    parser.add_argument("--link-action", choices=["land", "rtl"], default="land")
+    parser.add_argument("--disarm-delay", type=float, default=10.0,
+                        help="auto-disarm on the ground after [s] (DISARM_DELAY)")
+    parser.add_argument("--gcs-sysid", type=int, default=255, help="SYSID_MYGCS")
+    parser.add_argument("--battery", type=float, default=100.0, help="start charge [%%]")
+    parser.add_argument("--gusts", type=float, default=1.0, help="scale of the gusts (0: calm)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--log-setpoints", action="store_true",
+                        help="print every setpoint's receive time at exit (benchmarks)")
+    add_link_args(parser)
+
+
+def _check(args: argparse.Namespace) -> None:
+    if not 1 <= args.drone <= 250:
+        raise InputError("--drone", "", f"must be 1–250 (a MAVLink system id), got {args.drone}")
+    if args.physics_hz < 100:
+        raise InputError("--physics-hz", "", f"must be ≥ 100, got {args.physics_hz}")
+    if not 0 < args.truth_hz <= args.physics_hz:
+        raise InputError("--truth-hz", "", "must be > 0 and ≤ --physics-hz")
+    if args.link_timeout <= 0:
+        raise InputError("--link-timeout", "", "must be > 0")
+    if not 0 <= args.battery <= 100:
+        raise InputError("--battery", "", "must be 0–100")
+
+
+def run(args: argparse.Namespace) -> int:
+    setup_logging()
+    _check(args)
+    try:
+        endpoint = parse_endpoint(args.mavlink) if args.mavlink else default_endpoint(
+            "udpin", args.drone)
+    except ValueError as exc:
+        raise InputError("--mavlink", "", str(exc)) from None
+    if endpoint.mode != "udpin":
+        raise InputError("--mavlink", "", "a vehicle listens: use udpin:HOST:PORT")
+    body = args.body or f"drone{args.drone}"
+    gust = DroneParams().gust_accel * args.gusts
+    drone = Drone(DroneParams(gust_accel=gust), x=args.x, y=args.y,
+                  yaw=math.radians(args.yaw), charge=args.battery / 100,
+                  rng=random.Random(args.seed))
+    params = AutopilotParams(gcs_sysid=args.gcs_sysid, link_timeout_s=args.link_timeout,
+                             link_action=args.link_action, position_source=args.position_source,
+                             disarm_delay_s=args.disarm_delay)
+    vehicle = VehicleMavlink(Autopilot(params, drone, args.drone))
+    vehicle.setpoints.enabled = args.log_setpoints
+    stop = stop_event()
+    try:
+        udp = MavlinkUdp(endpoint, args.drone, 1)
+    except OSError as exc:
+        raise InputError("--mavlink", "", f"cannot bind {endpoint}: {exc}") from None
+    with udp, Link(link_config(args), "emulator", body) as link:
+        truth = link.publisher(TRUTH, body=body)
+        link.ready()
+        log.info("drone %d: MAVLink on %s, truth on %s", args.drone, endpoint, truth.key)
+        print(json.dumps({"ready": link.node, "mavlink": str(endpoint)}), flush=True)
+        _loop(vehicle, udp, truth, body, args, stop)
+        summary = {"drone": args.drone, "mavlink": udp.counters(), **vehicle.counters,
+                   "autopilot": vehicle.ap.counters, "hard_landings": drone.hard_landings,
+                   "battery_pct": vehicle.ap.battery_pct()}
+        if args.log_setpoints:
+            summary["setpoints"] = vehicle.setpoints.rows
+        print(json.dumps(summary), flush=True)
+    return 0
+
+
+def _loop(vehicle: VehicleMavlink, udp: MavlinkUdp, truth: Publisher[TruthPose], body: str,
+          args: argparse.Namespace, stop: threading.Event) -> None:
+    dt = 1.0 / args.physics_hz
+    truth_every = max(1, round(args.physics_hz / args.truth_hz))
+    tick = 0
+    next_tick = time.monotonic()
+    while not stop.is_set():
+        wait = next_tick - time.monotonic()
+        if wait > 0:
+            ready, _, _ = select.select([udp], [], [], wait)
+            if ready:
+                now = time.time_ns()
+                for msg, _addr in udp.receive(now):
+                    vehicle.receive(msg, now)
+                _send(vehicle, udp, now)  # acknowledge at once, not at the next tick
+                continue
+        now = time.time_ns()
+        vehicle.ap.step(dt, now)
+        _send(vehicle, udp, now)
+        if tick % truth_every == 0:
+            x, y, z, yaw, v = vehicle.truth()
+            truth.put(TruthPose(truth.header(now), body, x, y, yaw, v=v, z=z))
+        tick += 1
+        next_tick += dt
+        if time.monotonic() - next_tick > 0.1:  # far behind (machine stalled): skip ahead
+            next_tick = time.monotonic()
+
+
+def _send(vehicle: VehicleMavlink, udp: MavlinkUdp, now: int) -> None:
+    msgs = vehicle.outgoing(now)
+    for msg in msgs:
+        if msg.get_msgId() == mav.MAVLINK_MSG_ID_STATUSTEXT:
+            log.info("drone %d: %s", vehicle.ap.sysid, msg.text)
+    udp.send(*msgs)
