@@ -119,6 +119,7 @@ class CavParams:
     ref_valid_s: float = 0.5  # [s] a reference is stale after this (mainframe or link gone)
     renew_s: float = 0.2  # [s] a standing reference is sent again this often
     speed_period_s: float = 0.05  # [s] speed set-points at 20 Hz
+    step_s: float = 0.019  # [s] the mode machine at 50 Hz: every other pose at 100 Hz
     retry_s: float = 0.5  # [s] between plan attempts in fallback
 
 
@@ -195,10 +196,13 @@ class CavCore:
 
         Every reference is valid for `ref_valid_s` only and renewed every `renew_s` while it
         stands (speed set-points: sent at most every `speed_period_s`), so that a car whose
-        mainframe (or link) is gone stops on its own within about half a second.
+        mainframe (or link) is gone stops on its own within about half a second. The mode
+        machine runs at most every `step_s` (callers may call on every pose).
         """
-        ref = self._decide(now_ns, others)
         p = self.params
+        if self._last_ns and now_ns - self._last_ns < p.step_s * NS:
+            return None
+        ref = self._decide(now_ns, others)
         if ref is not None:
             same_kind = self._current is not None and self._current.kind == ref.kind
             self._current = ref

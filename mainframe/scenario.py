@@ -56,6 +56,7 @@ class MocapSpec(msgspec.Struct, forbid_unknown_fields=True, frozen=True):
     noise_mm: float = 0.5  # emulated bodies
     noise_deg: float = 0.1
     latency_ms: float = 2.0
+    viz_hz: float = 10.0  # Foxglove poses per body per second in the log (0: none)
     system: str = ""  # physical bodies: the motioncapture backend (vicon, optitrack, …)
     hostname: str = ""  # its address
     options: dict[str, str | int | float | bool] = {}  # more backend options

@@ -205,6 +205,7 @@ def mocap_config(scenario: Scenario, seed: int) -> dict[str, Any]:
         "rate_hz": m.rate_hz,
         "emulation": {"noise": {"position_mm": m.noise_mm, "yaw_deg": m.noise_deg},
                       "latency_ms": m.latency_ms, "seed": seed},
+        "viz": {"rate_hz": m.viz_hz},
     }
     if twin:
         cfg["system"] = {"type": m.system, "hostname": m.hostname, "options": m.options}

@@ -12,7 +12,8 @@ import re
 from dataclasses import dataclass, field
 from typing import Any, Generic, TypeVar
 
-from schemas import admin, foxglove, mainframe, mocap, vehicle
+from schemas import admin, aerial, foxglove, mainframe, mocap, vehicle
+from schemas.station import StationStatus
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -57,7 +58,11 @@ class Topic(_Pattern, Generic[T]):
 
     type: Any = None
     schema_name: str = ""
-    reliable: bool = True  # block the publisher rather than drop when a link is congested
+    # Block the publisher rather than drop when a link is congested. Real-time streams drop:
+    # congestion control travels with each message through the router, so a blocking stream
+    # would let one slow subscriber (the recorder, say) hold up every car's control loop; they
+    # are renewed many times a second anyway. Logs, plans and e-stops block: none may be lost.
+    reliable: bool = True
     express: bool = False  # send at once, without batching (low-latency control data)
 
 
@@ -74,27 +79,18 @@ class Token(_Pattern):
     """A liveliness token: present while its process lives."""
 
 
-TRUTH = Topic(
-    "truth/{body}", type=vehicle.TruthPose, schema_name="minicity.TruthPose", express=True
-)
-MOCAP = Topic(
-    "mocap/{body}", type=vehicle.MocapPose, schema_name="minicity.MocapPose"
-)
-REFERENCE = Topic(
-    "vehicle/{car}/reference",
-    type=vehicle.Reference,
-    schema_name="minicity.Reference",
-    express=True,
-)
-STATUS = Topic(
-    "vehicle/{car}/status", type=vehicle.VehicleStatus, schema_name="minicity.VehicleStatus"
-)
-MANUAL = Topic(
-    "vehicle/{car}/manual",
-    type=vehicle.ManualCommand,
-    schema_name="minicity.ManualCommand",
-    express=True,
-)
+TRUTH = Topic("truth/{body}", type=vehicle.TruthPose, schema_name="minicity.TruthPose",
+              reliable=False, express=True)
+# Not express: a frame's poses go out in one batch (express, 60 bodies were 60 writes, and a
+# full transmit queue stalled `put` for up to 11 ms; batched, 1.3 ms at most).
+MOCAP = Topic("mocap/{body}", type=vehicle.MocapPose, schema_name="minicity.MocapPose",
+              reliable=False)
+REFERENCE = Topic("vehicle/{car}/reference", type=vehicle.Reference,
+                  schema_name="minicity.Reference", reliable=False, express=True)
+STATUS = Topic("vehicle/{car}/status", type=vehicle.VehicleStatus,
+               schema_name="minicity.VehicleStatus", reliable=False)
+MANUAL = Topic("vehicle/{car}/manual", type=vehicle.ManualCommand,
+               schema_name="minicity.ManualCommand", reliable=False, express=True)
 ESTOP = Topic("estop", type=vehicle.EStop, schema_name="minicity.EStop", express=True)
 VIZ_POSE = Topic(
     "viz/pose/{body}", type=foxglove.PoseInFrame, schema_name="foxglove.PoseInFrame", reliable=False
@@ -122,6 +118,18 @@ MAINFRAME_STATUS = Topic("mainframe/status", type=mainframe.MainframeStatus,
                          schema_name="minicity.MainframeStatus")
 RUN_CONTROL = Topic("admin/run", type=mainframe.RunControl, schema_name="minicity.RunControl")
 
+# Aerial agents (one per drone): high-level commands in, every outcome and the status out.
+DRONE_COMMAND = Topic("drone/{drone}/command", type=aerial.DroneCommand,
+                      schema_name="minicity.DroneCommand", express=True)
+DRONE_RESULT = Topic("drone/{drone}/result", type=aerial.CommandResult,
+                     schema_name="minicity.CommandResult")
+DRONE_STATUS = Topic("drone/{drone}/status", type=aerial.DroneStatus,
+                     schema_name="minicity.DroneStatus")
+
+# Driver stations (one per human-driven car): what each is doing, at 2 Hz.
+STATION_STATUS = Topic("station/{station}/status", type=StationStatus,
+                       schema_name="minicity.StationStatus")
+
 LINK_REPORT = Service("admin/link/{kind}/{id}", request=admin.LinkQuery, reply=admin.LinkReport)
 
 ALIVE = Token("alive/{kind}/{id}")
@@ -142,6 +150,10 @@ TOPICS: tuple[Topic[Any], ...] = (
     ZONE_EVENT,
     MAINFRAME_STATUS,
     RUN_CONTROL,
+    DRONE_COMMAND,
+    DRONE_RESULT,
+    DRONE_STATUS,
+    STATION_STATUS,
 )
 PLAN = Service("coord/{zone}/plan", request=mainframe.PlanQueryMsg, reply=mainframe.PlanAnswerMsg)
 

@@ -20,6 +20,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "planner": ("minicity.bench.planner", "planner compute time against scipy and lab search"),
     "e2e": ("minicity.bench.e2e", "pose capture to motor command, N cars as processes"),
     "mocap": ("minicity.bench.mocap", "mocap bridge latency, rate and CPU with 60 bodies"),
+    "aerial": ("minicity.bench.aerial", "Zenoh command → MAVLink setpoint latency, N drones"),
 }
 
 
