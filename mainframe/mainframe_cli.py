@@ -12,6 +12,7 @@ when the runner says so (`admin/run`), which fixes the run's epoch.
 from __future__ import annotations
 
 import argparse
+import functools
 import logging
 import os
 import queue
@@ -79,7 +80,7 @@ class Mainframe:
         self.poses: dict[str, queue.SimpleQueue[MocapPose]] = {
             v.id: queue.SimpleQueue() for v in scenario.spec.vehicles}
         for zid in scenario.road.zones:
-            link.serve(PLAN, self._serve_plan, zone=zid)
+            link.serve(PLAN, functools.partial(self._serve_plan, zid), zone=zid)
         for v in scenario.spec.vehicles:
             link.subscribe(MOCAP, self.poses[v.id].put, body=f"car{v.id}")
         link.subscribe(RUN_CONTROL, self._on_run)
@@ -107,12 +108,15 @@ class Mainframe:
         self.monitor.on_pose(msg.body.removeprefix("car"), msg.header.stamp_ns, msg.x, msg.y,
                              msg.yaw)
 
-    def _serve_plan(self, q: PlanQueryMsg) -> PlanAnswerMsg:
+    def _serve_plan(self, zone: str, q: PlanQueryMsg) -> PlanAnswerMsg:
+        """The queryable of one zone's coordinator."""
         world = self.world
         if world is None:
             return PlanAnswerMsg(q.vehicle, q.path, False, q.t0_ns, 0, 0, 0, 0, 0, "no run",
                                  "no run has started")
-        zone = next(z for z, c in world.coordinators.items() if q.path in c.zone.paths)
+        if q.path not in world.coordinators[zone].zone.paths:
+            return PlanAnswerMsg(q.vehicle, q.path, False, q.t0_ns, 0, 0, 0, 0, 0, "path",
+                                 f"path {q.path} does not pass through zone {zone}")
         answer, us = world.plan(zone, PlanQuery(q.vehicle, q.path,
                                                 (q.t0_ns - world.epoch_ns) / NS, q.v0, q.length))
         with self.lock:
