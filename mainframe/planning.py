@@ -37,6 +37,7 @@ from mainframe.safety import (
     lateral_slack,
     merge_slack,
     rear_slack,
+    reservation_slack,
     shifted,
 )
 from mainframe.trajectory import (
@@ -107,6 +108,28 @@ class LateralConstraint:
 
 
 @dataclass(frozen=True, slots=True)
+class ReservationConstraint:
+    """A conflict point an uncontrolled car (a human driver) may occupy from t_from to t_to:
+    i passes after it has surely gone (A) or before it can have come (B).
+
+    The coordinator predicts the window conservatively from that car's state and limits; the
+    constraint is the lateral one with j's arrival taken as t_from for (B) and t_to for (A).
+    """
+
+    p_i: float  # [m] conflict point on i's path
+    t_from: float  # [s] earliest the other car can be within its safety distance of the point
+    t_to: float  # [s] latest it can still be there
+
+    def __post_init__(self) -> None:
+        if not self.p_i > 0.0:
+            raise ValueError(f"p_i: {self.p_i} m is not positive")
+        if not (math.isfinite(self.t_from) and math.isfinite(self.t_to)
+                and self.t_from <= self.t_to):
+            raise ValueError(f"t_from, t_to: need finite t_from ≤ t_to, got "
+                             f"{self.t_from}, {self.t_to}")
+
+
+@dataclass(frozen=True, slots=True)
 class MergeConstraint:
     """A merge point with j: (A) then i behind j, or (B) then j behind i, on the shared rest."""
 
@@ -134,6 +157,7 @@ class PlanRequest:
     rear: tuple[RearConstraint, ...] = ()
     lateral: tuple[LateralConstraint, ...] = ()
     merge: tuple[MergeConstraint, ...] = ()
+    reserved: tuple[ReservationConstraint, ...] = ()
     length: float = CAR_LENGTH  # [m] λ_i, for the vehicles that end up behind i at a merge
 
     def __post_init__(self) -> None:
@@ -143,7 +167,8 @@ class PlanRequest:
             raise ValueError(f"S: path length {self.S} m is not positive")
         if self.length < 0.0:
             raise ValueError(f"length: {self.length} m is negative")
-        for kind, cons in (("lateral", self.lateral), ("merge", self.merge)):
+        for kind, cons in (("lateral", self.lateral), ("merge", self.merge),
+                           ("reserved", self.reserved)):
             for k, con in enumerate(cons):
                 if con.p_i > self.S:
                     raise ValueError(f"{kind}[{k}].p_i: {con.p_i} m is beyond S = {self.S} m")
@@ -425,6 +450,27 @@ class _Merge(_Lateral):
         return (t_a, ":A") if t_a >= t_r else (t_r, ":rear")
 
 
+class _Reservation(_Lateral):
+    """A reservation: (A) against its latest departure, (B) against its earliest arrival."""
+
+    __slots__ = ()
+
+    def __init__(self, index: int, req: PlanRequest, con: ReservationConstraint) -> None:
+        self.kind, self.index, self.v0, self.dist = "reserved", index, req.v0, req.S
+        self.rho, self.gamma = req.safety.rho, req.safety.gamma
+        self.p_i, self.t0 = con.p_i, req.t0
+        self.q0 = con.p_i - self.gamma - self.rho * req.v0
+        self.tau_jn = con.t_to - req.t0
+        self._tau_b = con.t_from - req.t0
+
+    def holds_b(self, tau_f: float, a: float, b: float) -> bool:
+        """Case (B): i reaches p_i^n no later than the other car's earliest arrival."""
+        tau_b = self._tau_b
+        if tau_b >= tau_f:
+            return True  # i has left the zone, so passed p_i^n ≤ S, by then
+        return tau_b >= 0.0 and cubic(a, b, self.v0, 0.0, tau_b) >= self.p_i
+
+
 def _compile(req: PlanRequest) -> list[_Check]:
     """Every safety constraint of the request, compiled against i."""
     checks: list[_Check] = [_Rear(k, req, con) for k, con in enumerate(req.rear)]
@@ -432,6 +478,7 @@ def _compile(req: PlanRequest) -> list[_Check]:
         _Lateral("lateral", k, req, lat.traj, lat.p_i, lat.p_j) for k, lat in enumerate(req.lateral)
     )
     checks += (_Merge(k, req, mer) for k, mer in enumerate(req.merge))
+    checks += (_Reservation(k, req, res) for k, res in enumerate(req.reserved))
     return checks
 
 
@@ -456,6 +503,9 @@ def verify(req: PlanRequest, traj: Trajectory) -> str:
     for k, mer in enumerate(req.merge):
         if merge_slack(traj, mer.traj, mer.p_i, mer.p_j, req.length, mer.length, safety) < 0.0:
             return f"merge:{k}"
+    for k, res in enumerate(req.reserved):
+        if reservation_slack(traj, res.p_i, res.t_from, res.t_to, safety) < 0.0:
+            return f"reserved:{k}"
     return ""
 
 

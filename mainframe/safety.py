@@ -204,6 +204,20 @@ def lateral_slack(i: Trajectory, j: Trajectory, p_i: float, p_j: float, safety: 
     return max(a, lateral_b_slack(j, p_j, i.time_at(p_i), safety))
 
 
+def reservation_slack(i: Trajectory, p_i: float, t_from: float, t_to: float,
+                      safety: Safety) -> float:
+    """≥ 0 iff i keeps clear of a point another car may occupy from t_from to t_to.
+
+    (A) i stays δ_i short of it until t_to; (B) i reaches it by t_from [s]: the lateral
+    constraint with the uncontrolled car's earliest arrival for (B) and latest departure for
+    (A), so whichever it does, i is safe.
+    """
+    a = lateral_a_slack(i, p_i, t_to, safety)
+    if a >= 0.0:
+        return a
+    return max(a, t_from - i.time_at(p_i))
+
+
 def merge_slack(
     i: Trajectory,
     j: Trajectory,
