@@ -153,6 +153,7 @@ class CavCore:
     _entered: bool = False
     _queued: Ref | None = None  # a plan to send when its run-up ends (after a fallback)
     _current: Ref | None = None  # the reference that stands
+    plan: Ref | None = None  # the coordinator's plan while in a zone (None: no plan)
     _sent_ns: int = 0
 
     @property
@@ -299,7 +300,8 @@ class CavCore:
             self.events.append(Event("plan", self.id, z.zone, now_ns, v0, answer, us))
             self.mode = "zone"
             self._entered = False
-            return self._plan_ref(z, answer)
+            self.plan = self._plan_ref(z, answer)
+            return self.plan
         self.events.append(Event("no_plan", self.id, z.zone, now_ns, v0, answer, us))
         self.mode = "fallback"
         self._next_retry_ns = now_ns + int(self.params.retry_s * NS)
@@ -322,6 +324,7 @@ class CavCore:
         assert z is not None
         if self.mode == "zone":
             others.exit(z.zone, self.id)
+        self.plan = None
         self.events.append(Event("exit", self.id, z.zone, now_ns, self.v))
         self.passes_done += 1
         zones = self.zones()
@@ -363,7 +366,7 @@ class CavCore:
         self.mode = "zone"
         self._entered = False
         self.entry_speed = v_entry
-        self._queued = self._plan_ref(z, answer)
+        self._queued = self.plan = self._plan_ref(z, answer)
         return self._release_ref(self.s, t_start, t0)
 
     def _cruise(self, now_ns: int, others: Others, dt: float) -> Ref | None:

@@ -22,9 +22,10 @@ from collections import Counter
 
 from mainframe.cav import NS, CavCore
 from mainframe.coordinator import PlanAnswer, PlanQuery
+from mainframe.delivery import DroneModel, rendezvous
 from mainframe.messages import answer_message, event_message, reference_message
 from mainframe.monitor import SafetyMonitor
-from mainframe.scenario import Scenario, load_scenario
+from mainframe.scenario import DroneSpec, Scenario, load_scenario
 from mainframe.world import World
 from minicity.config import add_link_args, link_config
 from minicity.errors import LinkError
@@ -44,6 +45,7 @@ from schemas.keys import (
 )
 from schemas.mainframe import MainframeStatus, PlanAnswerMsg, PlanQueryMsg, RunControl, ZoneEvent
 from schemas.vehicle import EStop, MocapPose, Reference, TruthPose, VehicleStatus
+from vehicle_agent.aerial_client import DroneClient
 
 log = logging.getLogger("minicity.mainframe")
 POSE_STALE_NS = 500_000_000  # no pose for this long: stop renewing the car's reference
@@ -105,8 +107,9 @@ class Mainframe:
             self.monitor.on_tracking(msg.car, msg.lateral_error, time.time_ns())
 
     def _on_truth(self, msg: TruthPose) -> None:
-        self.monitor.on_pose(msg.body.removeprefix("car"), msg.header.stamp_ns, msg.x, msg.y,
-                             msg.yaw)
+        if msg.body.startswith("car"):  # a drone over a car is not a collision
+            self.monitor.on_pose(msg.body.removeprefix("car"), msg.header.stamp_ns, msg.x,
+                                 msg.y, msg.yaw)
 
     def _serve_plan(self, zone: str, q: PlanQueryMsg) -> PlanAnswerMsg:
         """The queryable of one zone's coordinator."""
@@ -177,6 +180,44 @@ class Mainframe:
                 self.events.put(event_message(event, self.events.header(), cav.path_id,
                                               self.world.epoch_ns))
 
+    # --- deliveries ---------------------------------------------------------------------
+    def mission_thread(self, drone: DroneSpec, stop: threading.Event) -> None:
+        """Fly drone to its car: take off at the start, and once the car has a zone plan,
+        meet it at a point and time on that plan (`mainframe.delivery`)."""
+        assert self.world is not None
+        client = DroneClient(self.link, drone.id)
+        try:
+            client.wait_ready(30.0)
+        except TimeoutError as exc:
+            log.error("drone %s: %s", drone.id, exc)
+            return
+        takeoff = client.takeoff(drone.height)
+        if not drone.deliver_to:
+            return
+        cav = self.world.cavs[drone.deliver_to]
+        airborne = DroneModel(takeoff_s=0.0)
+        meet = None
+        while not stop.is_set() and not self.stop_run.is_set():
+            plan = cav.plan
+            if plan is not None:
+                meet = rendezvous(plan, cav.path, (drone.x, drone.y), time.time_ns(), airborne)
+                if meet is not None:
+                    break
+            stop.wait(0.05)
+        if meet is None:
+            return
+        if takeoff.wait(30.0).outcome != "completed":
+            log.error("drone %s: take-off %s", drone.id, takeoff.reason)
+            return
+        log.info("drone %s meets car %s at (%.2f, %.2f) in %.1f s", drone.id, cav.id, meet.x,
+                 meet.y, (meet.t_ns - time.time_ns()) / NS)
+        handle = client.land_on_car(f"car{cav.id}", meet.x, meet.y, meet.t_ns)
+        try:
+            result = handle.wait(60.0)
+            log.info("drone %s: delivery %s %s", drone.id, result.outcome, result.reason)
+        except TimeoutError:
+            log.error("drone %s: no outcome of the delivery", drone.id)
+
     # --- the rest -----------------------------------------------------------------------
     def baseline_thread(self, stop: threading.Event) -> None:
         assert self.world is not None
@@ -233,6 +274,8 @@ def run(args: argparse.Namespace) -> int:
             return 0
         threads = [threading.Thread(target=mf.cav_thread, args=(cav, stop), name=f"cav-{cid}",
                                     daemon=True) for cid, cav in mf.world.cavs.items()]
+        threads += [threading.Thread(target=mf.mission_thread, args=(d, stop), daemon=True,
+                                     name=f"drone-{d.id}") for d in scenario.spec.drones]
         if mf.world.baselines:
             threads.append(threading.Thread(target=mf.baseline_thread, args=(stop,),
                                             daemon=True))

@@ -24,7 +24,8 @@ from mainframe.feasibility import feasible_set
 from mainframe.scenario import Scenario
 from mocap_bridge.observation import quaternion_yaw
 from schemas import codec
-from schemas.keys import MOCAP, RUN_CONTROL, TRUTH, ZONE_EVENT, Keys
+from schemas.aerial import CommandResult
+from schemas.keys import DRONE_RESULT, MOCAP, RUN_CONTROL, TRUTH, ZONE_EVENT, Keys
 from schemas.mainframe import RunControl, ZoneEvent
 from schemas.vehicle import MocapPose, TruthPose
 from vehicle_agent.car import LAB_CAR
@@ -47,6 +48,7 @@ class RunLog:
     first_ns: int = 0
     last_ns: int = 0
     epoch_ns: int = 0  # the run's t = 0, from the runner's start message
+    drone_results: list[CommandResult] = field(default_factory=list)
 
 
 def read_log(path: str | Path, prefix: str, t_from: int = 0, t_to: int = 1 << 62) -> RunLog:
@@ -74,6 +76,8 @@ def read_log(path: str | Path, prefix: str, t_from: int = 0, t_to: int = 1 << 62
                             m.qx, m.qy, m.qz, m.qw)))
                 elif topic is ZONE_EVENT:
                     log.events.append(codec.decode(message.data, ZoneEvent))
+                elif topic is DRONE_RESULT:
+                    log.drone_results.append(codec.decode(message.data, CommandResult))
                 elif topic is RUN_CONTROL:
                     run = codec.decode(message.data, RunControl)
                     if run.command == "start":
@@ -257,11 +261,11 @@ def compute(scenario: Scenario, log: RunLog, mode: str, seed: int) -> dict[str, 
             "plan_us": first.get("plan_us"),
             "passes": passes,
         })
-    min_gap, collisions = gaps(log.truth)
+    min_gap, collisions = gaps({b: t for b, t in log.truth.items() if b.startswith("car")})
     vmins = [r["vmin"] for r in rows if r["vmin"] is not None]
     vavgs = [r["vavg"] for r in rows if r["vavg"] is not None]
     done_all = [e.t_ns for e in log.events if e.kind == "done"]
-    return {
+    out: dict[str, Any] = {
         "scenario": scenario.name,
         "mode": mode,
         "controller": scenario.spec.controller,
@@ -282,4 +286,20 @@ def compute(scenario: Scenario, log: RunLog, mode: str, seed: int) -> dict[str, 
             "completed": len({e.vehicle for e in log.events if e.kind == "done"}),
         },
     }
+    if any(d.deliver_to for d in scenario.spec.drones):
+        out["delivery"] = delivery(log)
+    return out
+
+
+def delivery(log: RunLog, tolerance_m: float = 0.1) -> dict[str, Any]:
+    """The `delivery` mission's outcome: the drone's own report of meeting the car."""
+    met = [r for r in log.drone_results if r.command == "land_on_car" and r.outcome in (
+        "completed", "failed")]
+    if not met:
+        return {"success": False, "rendezvous_error_m": None, "wait_s": None, "flight_s": None,
+                "reason": "the drone never tried to meet the car"}
+    r = met[-1]
+    ok = r.outcome == "completed" and r.error_m is not None and r.error_m <= tolerance_m
+    return {"success": ok, "rendezvous_error_m": r.error_m, "wait_s": r.wait_s,
+            "flight_s": r.flight_s, "reason": r.reason}
 

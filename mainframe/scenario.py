@@ -75,6 +75,16 @@ class VehicleSpec(msgspec.Struct, forbid_unknown_fields=True):
     passes: int = 1  # control-zone passes to record before it parks
 
 
+class DroneSpec(msgspec.Struct, forbid_unknown_fields=True):
+    """A drone at its depot that delivers a parcel to a car (the `delivery` mission)."""
+
+    id: str
+    x: float = 0.0  # [m] depot
+    y: float = 0.0
+    deliver_to: str = ""  # vehicle id; empty: the drone only waits at its depot
+    height: float = 1.0  # [m] cruise height
+
+
 class ScenarioFile(msgspec.Struct, forbid_unknown_fields=True):
     map: str
     vehicles: list[VehicleSpec]
@@ -89,6 +99,7 @@ class ScenarioFile(msgspec.Struct, forbid_unknown_fields=True):
     idm: IdmSpec = IdmSpec()
     mocap: MocapSpec = MocapSpec()
     faults: list[FaultRule] = []
+    drones: list[DroneSpec] = []
     variants: dict[str, dict[str, object]] = {}  # name → overrides, e.g. {baseline: {...}}
 
 
@@ -165,6 +176,13 @@ def _check(spec: ScenarioFile, road: RoadMap, source: str) -> None:
         if v.physical and not spec.mocap.system:
             raise InputError(source, "mocap.system", "a physical vehicle needs a real mocap "
                              "system (motioncapture backend, e.g. vicon)")
+    ids = {v.id for v in spec.vehicles}
+    for i, d in enumerate(spec.drones):
+        if d.deliver_to and d.deliver_to not in ids:
+            raise InputError(source, f"drones[{i}].deliver_to", f"no vehicle {d.deliver_to!r}")
+        if not d.id.isdigit() or not 1 <= int(d.id) <= 250:
+            raise InputError(source, f"drones[{i}].id", "a drone id is its MAVLink system id, "
+                             "1–250")
     used = {v.path for v in spec.vehicles}
     for u in unzoned(road.paths, road.zones, used):
         raise InputError(source, "vehicles", f"paths {u.a} and {u.b} meet ({u.kind}) at "

@@ -105,6 +105,8 @@ def _raise_on_sigterm() -> None:
 # --- sim --------------------------------------------------------------------------------------
 def _run_sim(scenario: Scenario, seeds: list[int], mcap: Path,
              prefix: str) -> list[tuple[int, int]]:
+    if scenario.spec.drones:
+        raise InputError(scenario.source, "drones", "--mode sim does not step drones: run hil")
     windows = []
     with McapLog(mcap, Keys(prefix), metadata={"mode": "sim"}) as log_file:
         for k, seed in enumerate(seeds):
@@ -160,6 +162,13 @@ def _hil_run(net: LocalNet, link: Link, scenario: Scenario, k: int, seed: int, l
             children.append(group.spawn(f"agent{v.id}", minicity_argv(
                 "agent", "--car", v.id, "--map", scenario.road.source, *bus)))
             want.add(("agent", v.id))
+        for i, d in enumerate(spec.drones):
+            children.append(group.spawn(f"drone{d.id}", minicity_argv(
+                "drone-emulator", "--drone", d.id, "--x", str(d.x), "--y", str(d.y),
+                "--seed", str(seed * 1000 + 500 + i))))
+            children.append(group.spawn(f"aerial{d.id}", minicity_argv(
+                "aerial-agent", "--drone", d.id)))
+            want |= {("emulator", f"drone{d.id}"), ("aerial", d.id)}
         mf_args = ["--truth"] + (["--variant", variant] if variant else [])
         children.append(group.spawn("mainframe", minicity_argv(
             "mainframe", scenario.source, *mf_args)))
@@ -199,6 +208,8 @@ def mocap_config(scenario: Scenario, seed: int) -> dict[str, Any]:
         if v.physical:
             body["name"] = m.names.get(v.id, f"car{v.id}")
         bodies.append(body)
+    bodies += [{"id": f"drone{d.id}", "max_speed": 3.0, **({"origin": "virtual"} if twin else {})}
+               for d in scenario.spec.drones]
     cfg: dict[str, Any] = {
         "bodies": bodies,
         "source": "mixed" if twin else "emulated",

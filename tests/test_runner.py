@@ -155,3 +155,11 @@ def test_ctrl_c_tears_everything_down(tmp_path):
     assert runner.returncode == 130
     time.sleep(1.0)
     assert not [p for p in family if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
+
+
+def test_delivery_drone_meets_the_car_on_its_plan(tmp_path):
+    res = run_scenario(tmp_path, "delivery", "--no-plots", "--seed", "2")
+    d = res["delivery"]
+    assert d["success"], d
+    assert d["rendezvous_error_m"] <= 0.1 and d["wait_s"] >= 0.0 and d["flight_s"] > 0.0
+    assert res["summary"]["collisions"] == 0
