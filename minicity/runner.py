@@ -297,13 +297,25 @@ def _aggregate(results: list[dict[str, Any]]) -> dict[str, Any]:
         "duration_s": sum(values("duration_s")),
         "completed": sum(values("completed")),
     }
-    return {
+    report: dict[str, Any] = {
         "scenario": first["scenario"], "mode": first["mode"], "controller": first["controller"],
         "seed": first["seed"], "seeds": [r["seed"] for r in results],
         "vehicles": [{**v, "seed": r["seed"]} for r in results for v in r["vehicles"]],
         "summary": summary,
-        "runs": [{"seed": r["seed"], "summary": r["summary"]} for r in results],
+        "runs": [{"seed": r["seed"], "summary": r["summary"],
+                  **({"delivery": r["delivery"]} if "delivery" in r else {})} for r in results],
     }
+    if "delivery" in first:
+        ds = [r["delivery"] for r in results]
+        errors = [d["rendezvous_error_m"] for d in ds if d["rendezvous_error_m"] is not None]
+        report["delivery"] = {
+            "success": all(d["success"] for d in ds),
+            "rendezvous_error_m": max(errors, default=None),
+            "wait_s": min((d["wait_s"] for d in ds if d["wait_s"] is not None), default=None),
+            "flight_s": max((d["flight_s"] for d in ds if d["flight_s"] is not None),
+                            default=None),
+        }
+    return report
 
 
 def table(report: dict[str, Any]) -> str:
