@@ -7,9 +7,11 @@ One JSON request per input line (the contract of issue 3); one answer per line, 
     {"id", "error"}                       a malformed line; the rest is still answered
 
 Beyond the contract's fields a request may carry `length` (its own, default 0.1 m), `offset`
-and `until` on a rear entry (merges, diverges), and a `merge` list of {traj, length, p_i, p_j}
-(ALGORITHM.md §3). Unknown fields are errors: a misspelt constraint list must not be ignored.
-Blank lines are skipped. compute_us is the time of the planning call alone.
+and `until` on a rear entry (merges, diverges), a `merge` list of {traj, length, p_i, p_j}
+(ALGORITHM.md §3), and a `reserved` list of {p_i, t_from, t_to}: conflict points an
+uncontrolled (human-driven) car may occupy in that window. Unknown fields are errors: a
+misspelt constraint list must not be ignored. Blank lines are skipped. compute_us is the time
+of the planning call alone.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from mainframe.planning import (
     Plan,
     PlanRequest,
     RearConstraint,
+    ReservationConstraint,
     plan,
 )
 from mainframe.safety import Safety
@@ -70,6 +73,12 @@ class MergeIn(msgspec.Struct, forbid_unknown_fields=True):
     p_j: Real
 
 
+class ReservedIn(msgspec.Struct, forbid_unknown_fields=True):
+    p_i: Real
+    t_from: Real
+    t_to: Real
+
+
 class LimitsIn(msgspec.Struct, forbid_unknown_fields=True):
     vmin: Real
     vmax: Real
@@ -92,6 +101,7 @@ class RequestIn(msgspec.Struct, forbid_unknown_fields=True):
     rear: list[RearIn] = []
     lateral: list[LateralIn] = []
     merge: list[MergeIn] = []
+    reserved: list[ReservedIn] = []
     length: Real = CAR_LENGTH
 
 
@@ -114,7 +124,7 @@ def _at(where: str) -> Iterator[None]:
 
 def to_request(raw: RequestIn) -> PlanRequest:
     """The planner's request for a decoded line; ValueError names the field that is wrong."""
-    rear, lateral, merge = [], [], []
+    rear, lateral, merge, reserved = [], [], [], []
     for k, r in enumerate(raw.rear):
         with _at(f"$.rear[{k}]"):
             rear.append(RearConstraint(_traj(r.traj), r.length, r.offset, r.until))
@@ -124,6 +134,9 @@ def to_request(raw: RequestIn) -> PlanRequest:
     for k, m in enumerate(raw.merge):
         with _at(f"$.merge[{k}]"):
             merge.append(MergeConstraint(_traj(m.traj), m.length, m.p_i, m.p_j))
+    for k, w in enumerate(raw.reserved):
+        with _at(f"$.reserved[{k}]"):
+            reserved.append(ReservationConstraint(w.p_i, w.t_from, w.t_to))
     lim, sf = raw.limits, raw.safety
     with _at("$.limits"):
         limits = Limits(lim.vmin, lim.vmax, lim.umin, lim.umax)
@@ -131,8 +144,8 @@ def to_request(raw: RequestIn) -> PlanRequest:
         safety = Safety(sf.gamma, sf.rho)
     with _at("$"):
         return PlanRequest(
-            raw.S, raw.v0, raw.t0, limits, safety, tuple(rear), tuple(lateral), tuple(merge),
-            raw.length,
+            raw.S, raw.v0, raw.t0, limits, safety, rear=tuple(rear), lateral=tuple(lateral),
+            merge=tuple(merge), reserved=tuple(reserved), length=raw.length,
         )  # fmt: skip
 
 

@@ -46,10 +46,13 @@ def test_good_infeasible_and_malformed_lines(tmp_path: Path):
     unknown = {**GOOD, "id": "typo", "laterals": [LATERAL]}
     beyond = {**GOOD, "id": "beyond", "lateral": [{**LATERAL, "p_j": 9.0}]}
     merged = {**GOOD, "id": "merged", "lateral": [], "merge": [{**LATERAL, "length": 0.1}]}
+    # A human car may hold the point 3 m in from t0+4 s to t0+6 s: pass after it, arriving later.
+    held = {**GOOD, "id": "held", "reserved": [{"p_i": 3.0, "t_from": 16.0, "t_to": 18.0}]}
+    inverted = {**GOOD, "id": "inverted", "reserved": [{"p_i": 3.0, "t_from": 32.0, "t_to": 18.0}]}
     requests = [GOOD, slow, '{"id": "broken", "S": 5.', wrong_type, "", missing, unknown, beyond,
-                merged]  # fmt: skip
+                merged, held, inverted]  # fmt: skip
     lines = [r if isinstance(r, str) else json.dumps(r) for r in requests]
-    good, infeasible, broken, typed, absent, typo, far, merge = _answers(tmp_path, lines)
+    good, infeasible, broken, typed, absent, typo, far, merge, late, bad = _answers(tmp_path, lines)
 
     assert list(good) == PLAN_KEYS
     assert good["id"] == "c17" and good["feasible"] is True
@@ -78,6 +81,8 @@ def test_good_infeasible_and_malformed_lines(tmp_path: Path):
     assert typo["id"] == "typo" and "laterals" in typo["error"]
     assert far["id"] == "beyond" and "$.lateral[0]: p_j" in far["error"]
     assert merge["id"] == "merged" and merge["feasible"] is True
+    assert late["id"] == "held" and late["feasible"] is True and late["T"] > good["T"]
+    assert bad["id"] == "inverted" and "$.reserved[0]: t_from, t_to" in bad["error"]
 
 
 def test_missing_input_file_is_one_line_and_exit_code_2(tmp_path: Path):

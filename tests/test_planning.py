@@ -186,7 +186,7 @@ def requests(draw: st.DrawFn, max_others: int = 10) -> PlanRequest:
         else:
             merge.append(MergeConstraint(j, draw(st.floats(0.05, 0.2)), p_i, p_j))
     return PlanRequest(
-        dist, v0, 0.0, limits, sf, tuple(rear), tuple(lateral), tuple(merge),
+        dist, v0, 0.0, limits, sf, rear=tuple(rear), lateral=tuple(lateral), merge=tuple(merge),
         length=draw(st.floats(0.05, 0.2)),
     )  # fmt: skip
 

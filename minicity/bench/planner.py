@@ -103,7 +103,8 @@ def scenario(rnd: random.Random, n: int) -> PlanRequest:
         else:
             lateral.append(LateralConstraint(j, p_i, p_j))
     return PlanRequest(
-        dist, v0, 0.0, LIMITS, SAFETY, tuple(rear), tuple(lateral), tuple(merge), length=CAR
+        dist, v0, 0.0, LIMITS, SAFETY, rear=tuple(rear), lateral=tuple(lateral),
+        merge=tuple(merge), length=CAR,
     )
 
 
