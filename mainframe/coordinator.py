@@ -17,26 +17,39 @@ A CAV that got no plan falls back to a safe behaviour outside the coordinator's 
 until it exits (or gets a plan) it blocks its path: later CAVs on that path get no plan
 either, rather than one that ignores the car ahead of them.
 
+Uncontrolled cars (human drivers; CAVs that left their plan) are *occupants*: the shell
+updates their state (`occupy`) and every plan keeps clear of the windows in which they may
+hold a conflict point (`mainframe.occupancy`): at a crossing, pass before or after; behind an
+occupant in the same lane (its path, or one it shares until a diverge), only after, at every
+conflict point and the exit; at a merge with an occupant, either before it at the merge
+point, or after it there and at every point of the shared rest — the two are planned
+separately and the shorter plan kept. Humans have priority: `violations` names the held plans
+an update has broken, for the shell to re-plan or stop.
+
 Pure and in-process; queries and answers are flat dataclasses of strings, floats and bools
 so a Zenoh queryable can carry them as they are.
 """
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from mainframe.feasibility import Limits
+from mainframe.occupancy import Envelope, Occupant, window
 from mainframe.planning import (
     CAR_LENGTH,
     LateralConstraint,
     MergeConstraint,
     NoPlan,
+    Plan,
     PlanRequest,
     RearConstraint,
+    ReservationConstraint,
     plan,
 )
-from mainframe.safety import Safety
+from mainframe.safety import Safety, reservation_slack
 from mainframe.trajectory import Trajectory
 from mainframe.zone import Conflict, Zone
 
@@ -91,12 +104,15 @@ class Coordinator:
     to the safe side of each threshold. The shell converts the messages' Unix nanoseconds.
     """
 
-    def __init__(self, zone: Zone, limits: Limits, safety: Safety) -> None:
+    def __init__(self, zone: Zone, limits: Limits, safety: Safety,
+                 envelope: Envelope | None = None) -> None:
         self.zone = zone
         self.limits = limits
         self.safety = safety
+        self.envelope = envelope or Envelope()
         self._held: dict[str, StoredPlan] = {}  # insertion order = planning order
         self._unplanned: dict[str, PlanQuery] = {}  # refused, still in the zone
+        self._occupants: dict[str, Occupant] = {}
 
     @property
     def held(self) -> tuple[StoredPlan, ...]:
@@ -113,7 +129,7 @@ class Coordinator:
         Raises ValueError for an unknown path, a vehicle already held, or a query that
         entered before a CAV already planned on its lane (that would break FCFS).
         """
-        request, names = self.request(query)
+        requests = self.requests(query)
         blocker = next(
             (q.vehicle for q in self._unplanned.values()
              if q.path == query.path and q.vehicle != query.vehicle and q.t0 <= query.t0),
@@ -121,7 +137,9 @@ class Coordinator:
         )  # fmt: skip
         if blocker is not None:
             return self._refuse(query, f"rear:{blocker}", f"{blocker} is ahead without a plan")
-        result = plan(request)
+        results = [(plan(request), names) for request, names in requests]
+        found = [(r, n) for r, n in results if isinstance(r, Plan)]
+        result, names = min(found, key=lambda rn: rn[0].T) if found else results[0]
         binding = _rename(result.binding, names)
         if isinstance(result, NoPlan):
             return self._refuse(query, binding, result.reason.replace(result.binding, binding))
@@ -144,9 +162,118 @@ class Coordinator:
         """Forget `vehicle` (it left the zone); unknown vehicles are ignored."""
         self._held.pop(vehicle, None)
         self._unplanned.pop(vehicle, None)
+        self._occupants.pop(vehicle, None)
+
+    # --- uncontrolled cars --------------------------------------------------------------
+    @property
+    def occupants(self) -> tuple[Occupant, ...]:
+        return tuple(self._occupants.values())
+
+    def occupy(self, occ: Occupant) -> None:
+        """Set the state of an uncontrolled car on one of the zone's paths (a CAV that held a
+        plan gives it up: it is uncontrolled now)."""
+        if occ.path not in self.zone.paths:
+            raise ValueError(f"path {occ.path!r} is not in zone {self.zone.id!r}")
+        self._held.pop(occ.vehicle, None)
+        self._unplanned.pop(occ.vehicle, None)
+        self._occupants[occ.vehicle] = occ
+
+    def vacate(self, vehicle: str) -> None:
+        """`vehicle` is no longer an occupant (it left, or is beyond the horizon)."""
+        self._occupants.pop(vehicle, None)
+
+    def violations(self) -> list[str]:
+        """The held plans that no longer keep clear of every occupant, in planning order."""
+        out = []
+        for held in self._held.values():
+            traj = held.trajectory
+            variants = self._reservations(held.vehicle, held.path, traj.t0, traj.c)
+            if not any(all(reservation_slack(traj, r.p_i, r.t_from, r.t_to, self.safety) >= 0.0
+                           for r, _ in variant) for variant in variants):
+                out.append(held.vehicle)
+        return out
+
+    def _reservations(self, vehicle: str, path: str, t0: float, v0: float
+                      ) -> list[list[tuple[ReservationConstraint, str]]]:
+        """The reservations a plan of `vehicle` on `path` entering at t0 with v0 must keep, one
+        list per combination of the ways past the merges with occupants (see module doc)."""
+        fixed: list[tuple[ReservationConstraint, str]] = []
+        choices: list[tuple[list[tuple[ReservationConstraint, str]], ...]] = []
+        S = self.zone.paths[path].length  # noqa: N806 — the paper's symbol
+        conflicts = self.zone.conflicts_of(path)
+        for occ in self._occupants.values():
+            if occ.vehicle == vehicle:
+                continue
+            env = self.envelope
+            s_now = -max(0.0, t0 - occ.t) * v0  # where i's front is at the occupant's time
+            lane = self._lane_end(path, occ.path)
+            if lane is not None and occ.s > s_now:  # ahead in i's lane: only ever after it
+                points = [(c.s_i, c.node) for c in conflicts if c.s_i <= lane] + [(lane, "exit")]
+                fixed += self._after(occ, points, path, occ.path, t0, env)
+                continue
+            for con in conflicts:
+                if con.path_j != occ.path or con.kind == "diverge":
+                    continue
+                win = window(occ, con.s_j, env, self.safety)
+                if win is None:
+                    continue
+                label = f"reserved:{occ.vehicle}@{con.node}"
+                if con.kind == "cross":
+                    fixed.append((ReservationConstraint(con.s_i, *win), label))
+                    continue
+                before = [(ReservationConstraint(con.s_i, win[0], t0 + _FAR), label)]
+                rest = [(c.s_i, c.node) for c in conflicts if c.s_i > con.s_i] + [(S, "exit")]
+                after = self._after(occ, [(con.s_i, con.node), *rest], path, occ.path, t0, env,
+                                    offset=con.s_j - con.s_i)
+                choices.append((before, after))
+        return [fixed + [r for part in combo for r in part]
+                for combo in itertools.product(*choices)] if choices else [fixed]
+
+    def _after(self, occ: Occupant, points: list[tuple[float, str]], path: str, occ_path: str,
+               t0: float, env: Envelope, offset: float | None = None,
+               ) -> list[tuple[ReservationConstraint, str]]:
+        """Pass-after-only reservations at i's zone-local `points` (occupant's s = s + offset)."""
+        out = []
+        for s_i, node in points:
+            shift = offset if offset is not None else self._offset(path, occ_path)
+            win = window(occ, s_i + shift, env, self.safety)
+            if win is not None and s_i > 0.0:
+                out.append((ReservationConstraint(s_i, t0 - _FAR, win[1]),
+                            f"reserved:{occ.vehicle}@{node}"))
+        return out
+
+    def _lane_end(self, path: str, other: str) -> float | None:
+        """Where i's lane stops being `other`'s (zone-local on `path`), or None if they are
+        not one lane from the entry: the exit for one path, the split for a diverge."""
+        if other == path:
+            return self.zone.paths[path].length
+        for c in self.zone.conflicts_of(path):
+            if c.kind == "diverge" and c.path_j == other and not _joined_before(self.zone, path, c):
+                return c.s_i
+        return None
+
+    def _offset(self, path: str, other: str) -> float:
+        """s on `other` minus s on `path` along their shared lane."""
+        for c in self.zone.conflicts_of(path):
+            if c.path_j == other and c.kind == "diverge":
+                return c.s_j - c.s_i
+        return 0.0
+
+    # --- requests -----------------------------------------------------------------------
+    def requests(self, query: PlanQuery) -> list[tuple[PlanRequest, dict[str, str]]]:
+        """The planning requests for `query` (one per way past merges with occupants), each
+        with its constraint labels as vehicle@node names."""
+        request, names = self.request(query)
+        out = []
+        for variant in self._reservations(query.vehicle, query.path, query.t0, query.v0):
+            labels = dict(names)
+            labels.update({f"reserved:{k}": label for k, (_, label) in enumerate(variant)})
+            out.append((replace(request, reserved=tuple(r for r, _ in variant)), labels))
+        return out
 
     def request(self, query: PlanQuery) -> tuple[PlanRequest, dict[str, str]]:
-        """The planning request for `query`, and its constraint labels as vehicle@node names."""
+        """The planning request for `query` among the held plans (occupants aside), and its
+        constraint labels as vehicle@node names."""
         if query.path not in self.zone.paths:
             raise ValueError(f"path {query.path!r} is not in zone {self.zone.id!r}")
         if query.vehicle in self._held:
@@ -204,6 +331,9 @@ class Coordinator:
 
     def _on(self, path: str) -> list[StoredPlan]:
         return [p for p in self._held.values() if p.path == path]
+
+
+_FAR = 1e6  # [s] a window edge no plan reaches: that way past the point is ruled out
 
 
 def _joined_before(zone: Zone, path: str, diverge: Conflict) -> bool:
