@@ -12,9 +12,14 @@ Modes:
   zone     following its coordinator's plan (optimal controller)
   baseline the zone's yield/stop controller (baseline controller)
   fallback no feasible plan: stop before the zone entry, then retry from rest
+  yield    its plan was broken by an uncontrolled car (a human driver) inside the zone: IDM,
+           holding short of each conflict point an uncontrolled car with priority may reach
+           first, and itself an uncontrolled occupant of the zone until it exits
   parked   done with its passes: IDM to a stop at its park point
+  human    not ours: a human drives it; the mainframe only tracks it
 At `plan_ahead_m` before a zone entry (front bumper) it asks for a plan with the entry time it
-will keep by holding its speed; if there is none it has room to stop before the entry.
+will keep by holding its speed; if there is none it has room to stop before the entry. A plan
+that an update of an uncontrolled car breaks (`broken`) is asked for again before the entry.
 """
 
 from __future__ import annotations
@@ -29,7 +34,8 @@ from mainframe.idm import IdmParams, acceleration
 from mainframe.roadmap import Path, RoadMap
 
 NS = 1_000_000_000
-Mode = Literal["staged", "release", "cruise", "zone", "baseline", "fallback", "parked"]
+Mode = Literal["staged", "release", "cruise", "zone", "baseline", "fallback", "yield", "parked",
+               "human"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -79,6 +85,8 @@ class Others:
     plan: Callable[[str, PlanQuery], tuple[PlanAnswer, float]]  # → (answer, compute µs)
     exit: Callable[[str, str], None]  # (zone, vehicle)
     baseline: Callable[[str, str], float | None]  # (zone, vehicle) → accel, None: not held
+    occupy: Callable[[str, CavCore], None] = lambda zone, cav: None  # it is uncontrolled now
+    hold: Callable[[str, CavCore], float | None] = lambda zone, cav: None  # → path s to stop at
 
 
 class SpeedEstimator:
@@ -154,6 +162,9 @@ class CavCore:
     _queued: Ref | None = None  # a plan to send when its run-up ends (after a fallback)
     _current: Ref | None = None  # the reference that stands
     plan: Ref | None = None  # the coordinator's plan while in a zone (None: no plan)
+    broken: bool = False  # set from another thread: an uncontrolled car broke the plan
+    manual: bool = False  # set from another thread: its agent reports manual mode
+    yield_since_ns: int = 0  # when it began to yield: earlier yielders have priority
     _sent_ns: int = 0
 
     @property
@@ -233,6 +244,11 @@ class CavCore:
             return self._release_ref(self.stage_s, self.start_ns, self.release_ns)
         if self.mode == "release":
             return self._approach(now_ns, others)
+        if self.mode == "zone" and self.broken:
+            self.broken = False
+            return self._broken(now_ns, others, dt)
+        if self.mode == "yield":
+            return self._yield(now_ns, others, dt)
         if self.mode == "zone":
             if self._queued is not None and now_ns >= self._queued.t0_ns:
                 ref, self._queued = self._queued, None
@@ -322,7 +338,7 @@ class CavCore:
     def _exit(self, now_ns: int, others: Others) -> Ref | None:
         z = self.zone
         assert z is not None
-        if self.mode == "zone":
+        if self.mode in ("zone", "yield"):
             others.exit(z.zone, self.id)
         self.plan = None
         self.events.append(Event("exit", self.id, z.zone, now_ns, self.v))
@@ -342,6 +358,41 @@ class CavCore:
             self.mode = "cruise"
         self._v_cmd = self.v
         return None
+
+    def _broken(self, now_ns: int, others: Others, dt: float) -> Ref | None:
+        """The plan no longer keeps clear of an uncontrolled car: before the entry ask again
+        (no plan: stop before the entry), inside the zone yield."""
+        z = self.zone
+        assert z is not None
+        others.exit(z.zone, self.id)
+        self.plan = self._queued = None
+        d = self.ahead(z.entry)
+        if not self._entered and d > 0.0:
+            v0 = min(max(self.v, self.params.vmin), self.params.vmax)
+            t0 = now_ns + int(d / max(self.v, 0.05) * NS)
+            return self._ask(z, t0, v0, now_ns, others)
+        self.mode = "yield"
+        self.yield_since_ns = now_ns
+        self._v_cmd = self.v
+        self.events.append(Event("no_plan", self.id, z.zone, now_ns, self.v, None))
+        return self._yield(now_ns, others, dt)
+
+    def _yield(self, now_ns: int, others: Others, dt: float) -> Ref | None:
+        """IDM to the zone exit, short of the conflict points others have first."""
+        z = self.zone
+        assert z is not None
+        if self.ahead(z.entry + z.length) <= 0.0:
+            return self._exit(now_ns, others)
+        others.occupy(z.zone, self)
+        gap, v_lead = others.leader(self)
+        hold = others.hold(z.zone, self)
+        if hold is not None and self.ahead(hold) < gap:  # a stopped obstacle at the point
+            gap, v_lead = max(0.0, self.ahead(hold)), 0.0
+        a = acceleration(self._v_cmd, gap, v_lead, self.idm)
+        if abs(self._v_cmd - self.v) > 0.1:
+            self._v_cmd = self.v
+        self._v_cmd = max(0.0, self._v_cmd + a * dt)
+        return Ref("speed", self.path_id, speed=self._v_cmd, accel=a)
 
     def _fallback(self, now_ns: int, others: Others) -> Ref | None:
         """Stopped (or stopping) before the entry: retry with a start from rest."""

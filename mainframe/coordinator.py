@@ -23,8 +23,10 @@ hold a conflict point (`mainframe.occupancy`): at a crossing, pass before or aft
 occupant in the same lane (its path, or one it shares until a diverge), only after, at every
 conflict point and the exit; at a merge with an occupant, either before it at the merge
 point, or after it there and at every point of the shared rest — the two are planned
-separately and the shorter plan kept. Humans have priority: `violations` names the held plans
-an update has broken, for the shell to re-plan or stop.
+separately and the shorter plan kept. Plans keep `margin_s` more after each latest departure
+than `violations` demands, so an occupant a little slower than assumed breaks nothing; one
+slower than that breaks the plans passing after it. Humans have priority: `violations` names
+the held plans an update has broken, for the shell to re-plan or stop.
 
 Pure and in-process; queries and answers are flat dataclasses of strings, floats and bools
 so a Zenoh queryable can carry them as they are.
@@ -105,7 +107,7 @@ class Coordinator:
     """
 
     def __init__(self, zone: Zone, limits: Limits, safety: Safety,
-                 envelope: Envelope | None = None) -> None:
+                 envelope: Envelope | None = None, margin_s: float = 0.5) -> None:
         self.zone = zone
         self.limits = limits
         self.safety = safety
@@ -113,6 +115,7 @@ class Coordinator:
         self._held: dict[str, StoredPlan] = {}  # insertion order = planning order
         self._unplanned: dict[str, PlanQuery] = {}  # refused, still in the zone
         self._occupants: dict[str, Occupant] = {}
+        self.margin_s = margin_s
 
     @property
     def held(self) -> tuple[StoredPlan, ...]:
@@ -193,10 +196,11 @@ class Coordinator:
                 out.append(held.vehicle)
         return out
 
-    def _reservations(self, vehicle: str, path: str, t0: float, v0: float
+    def _reservations(self, vehicle: str, path: str, t0: float, v0: float, margin: float = 0.0
                       ) -> list[list[tuple[ReservationConstraint, str]]]:
         """The reservations a plan of `vehicle` on `path` entering at t0 with v0 must keep, one
-        list per combination of the ways past the merges with occupants (see module doc)."""
+        list per combination of the ways past the merges with occupants (see module doc);
+        each latest departure `margin` [s] later."""
         fixed: list[tuple[ReservationConstraint, str]] = []
         choices: list[tuple[list[tuple[ReservationConstraint, str]], ...]] = []
         S = self.zone.paths[path].length  # noqa: N806 — the paper's symbol
@@ -209,7 +213,7 @@ class Coordinator:
             lane = self._lane_end(path, occ.path)
             if lane is not None and occ.s > s_now:  # ahead in i's lane: only ever after it
                 points = [(c.s_i, c.node) for c in conflicts if c.s_i <= lane] + [(lane, "exit")]
-                fixed += self._after(occ, points, path, occ.path, t0, env)
+                fixed += self._after(occ, points, path, occ.path, t0, env, margin)
                 continue
             for con in conflicts:
                 if con.path_j != occ.path or con.kind == "diverge":
@@ -217,6 +221,7 @@ class Coordinator:
                 win = window(occ, con.s_j, env, self.safety)
                 if win is None:
                     continue
+                win = (win[0], win[1] + margin)
                 label = f"reserved:{occ.vehicle}@{con.node}"
                 if con.kind == "cross":
                     fixed.append((ReservationConstraint(con.s_i, *win), label))
@@ -224,13 +229,13 @@ class Coordinator:
                 before = [(ReservationConstraint(con.s_i, win[0], t0 + _FAR), label)]
                 rest = [(c.s_i, c.node) for c in conflicts if c.s_i > con.s_i] + [(S, "exit")]
                 after = self._after(occ, [(con.s_i, con.node), *rest], path, occ.path, t0, env,
-                                    offset=con.s_j - con.s_i)
+                                    margin, offset=con.s_j - con.s_i)
                 choices.append((before, after))
         return [fixed + [r for part in combo for r in part]
                 for combo in itertools.product(*choices)] if choices else [fixed]
 
     def _after(self, occ: Occupant, points: list[tuple[float, str]], path: str, occ_path: str,
-               t0: float, env: Envelope, offset: float | None = None,
+               t0: float, env: Envelope, margin: float, offset: float | None = None,
                ) -> list[tuple[ReservationConstraint, str]]:
         """Pass-after-only reservations at i's zone-local `points` (occupant's s = s + offset)."""
         out = []
@@ -238,7 +243,7 @@ class Coordinator:
             shift = offset if offset is not None else self._offset(path, occ_path)
             win = window(occ, s_i + shift, env, self.safety)
             if win is not None and s_i > 0.0:
-                out.append((ReservationConstraint(s_i, t0 - _FAR, win[1]),
+                out.append((ReservationConstraint(s_i, t0 - _FAR, win[1] + margin),
                             f"reserved:{occ.vehicle}@{node}"))
         return out
 
@@ -265,7 +270,8 @@ class Coordinator:
         with its constraint labels as vehicle@node names."""
         request, names = self.request(query)
         out = []
-        for variant in self._reservations(query.vehicle, query.path, query.t0, query.v0):
+        for variant in self._reservations(query.vehicle, query.path, query.t0, query.v0,
+                                          self.margin_s):
             labels = dict(names)
             labels.update({f"reserved:{k}": label for k, (_, label) in enumerate(variant)})
             out.append((replace(request, reserved=tuple(r for r, _ in variant)), labels))

@@ -1,7 +1,8 @@
 """`minicity mainframe SCENARIO`: the mainframe process.
 
 The shell around `World`: one thread per CAV (as in the lab) takes that car's mocap poses,
-runs its mode machine and publishes its reference; each zone's coordinator answers plan
+runs its mode machine and publishes its reference (a human-driven car's thread only tracks it:
+its occupancy of the zones ahead, which the CAVs plan around); each zone's coordinator answers plan
 requests as a Zenoh queryable (`coord/<zone>/plan`), so a CAV's own computer could ask it
 directly — the CAV threads ask it the same way. A baseline thread steps the yield/stop
 controllers; the safety monitor watches ground truth (emulation) or mocap poses, the agents'
@@ -50,6 +51,7 @@ from vehicle_agent.aerial_client import DroneClient
 log = logging.getLogger("minicity.mainframe")
 POSE_STALE_NS = 500_000_000  # no pose for this long: stop renewing the car's reference
 MONITOR_PERIOD_S = 0.05
+HUMAN_PERIOD_NS = 50_000_000  # a human car's occupancy is updated at 20 Hz
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -103,6 +105,9 @@ class Mainframe:
                 self.stop_run.set()
 
     def _on_status(self, msg: VehicleStatus) -> None:
+        world = self.world
+        if msg.mode == "manual" and world is not None and msg.car in world.cavs:
+            world.cavs[msg.car].manual = True  # its thread hands it over to human tracking
         if msg.mode == "auto":
             self.monitor.on_tracking(msg.car, msg.lateral_error, time.time_ns())
 
@@ -170,6 +175,11 @@ class Mainframe:
                 last_pose = now
                 if not self.use_truth or cav.id in self.physical:
                     self.monitor.on_pose(cav.id, pose.capture_ns, pose.x, pose.y, yaw)
+            if cav.manual:  # a station took it over: a human drives it for the rest of the run
+                log.warning("car %s is driven from its station: tracked as a human car", cav.id)
+                self.world.take_over(cav)
+                self.human_thread(cav, stop)
+                return
             if last_pose and now - last_pose < POSE_STALE_NS:
                 ref = cav.step(now, others)
                 if ref is not None:
@@ -179,6 +189,26 @@ class Mainframe:
                 logged += 1
                 self.events.put(event_message(event, self.events.header(), cav.path_id,
                                               self.world.epoch_ns))
+
+    def human_thread(self, car: CavCore, stop: threading.Event) -> None:
+        """Track a human-driven car: its poses make it an occupant of the zones ahead, at
+        most every `HUMAN_PERIOD_NS`; it is sent nothing."""
+        assert self.world is not None
+        poses = self.poses[car.id]
+        last_track = 0
+        while not stop.is_set() and not self.stop_run.is_set():
+            try:
+                pose = poses.get(timeout=0.05)
+            except queue.Empty:
+                continue
+            yaw = quaternion_yaw(pose.qx, pose.qy, pose.qz, pose.qw)
+            car.on_pose(pose.x, pose.y, yaw, pose.capture_ns)
+            if not self.use_truth or car.id in self.physical:
+                self.monitor.on_pose(car.id, pose.capture_ns, pose.x, pose.y, yaw)
+            now = time.time_ns()
+            if now - last_track >= HUMAN_PERIOD_NS:
+                last_track = now
+                self.world.track(car)
 
     # --- deliveries ---------------------------------------------------------------------
     def mission_thread(self, drone: DroneSpec, stop: threading.Event) -> None:
@@ -249,13 +279,14 @@ class Mainframe:
         world = self.world
         assert world is not None
         modes = Counter(c.mode for c in world.cavs.values())
+        cavs = len(world.cavs) - modes.get("human", 0)
         zones = Counter(c.zone.zone for c in world.cavs.values()
                         if c.zone is not None and c.mode in ("zone", "baseline"))
         with self.lock:
             plans = self.plans
         self.status.put(MainframeStatus(
             self.status.header(), self.run, (now - world.epoch_ns) / NS, dict(modes),
-            dict(zones), plans, modes.get("parked", 0), len(world.cavs),
+            dict(zones), plans, modes.get("parked", 0), cavs,
             stopped=bool(self.stopped_reason), reason=self.stopped_reason))
 
 
@@ -272,8 +303,9 @@ def run(args: argparse.Namespace) -> int:
             pass
         if mf.world is None:
             return 0
-        threads = [threading.Thread(target=mf.cav_thread, args=(cav, stop), name=f"cav-{cid}",
-                                    daemon=True) for cid, cav in mf.world.cavs.items()]
+        threads = [threading.Thread(
+            target=mf.human_thread if cav.mode == "human" else mf.cav_thread, args=(cav, stop),
+            name=f"cav-{cid}", daemon=True) for cid, cav in mf.world.cavs.items()]
         threads += [threading.Thread(target=mf.mission_thread, args=(d, stop), daemon=True,
                                      name=f"drone-{d.id}") for d in scenario.spec.drones]
         if mf.world.baselines:

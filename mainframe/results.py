@@ -211,6 +211,8 @@ def compute(scenario: Scenario, log: RunLog, mode: str, seed: int) -> dict[str, 
         by_vehicle[e.vehicle].append(e)
     rows, errors_pct, plan_us = [], [], []
     for spec in scenario.spec.vehicles:
+        if spec.human:  # not ours to score: its session report says how it was driven
+            continue
         samples = log.truth.get(f"car{spec.id}", [])
         events = sorted(by_vehicle.get(spec.id, []), key=lambda e: e.t_ns)
         path = road.paths[spec.path]

@@ -3,6 +3,12 @@ baseline controllers. Pure; the mainframe process and the lockstep simulator bot
 
 A CAV's leader is the nearest car ahead in its lane: on the same path, or on another path at a
 point both share (a merge, a shared exit) — found by projecting nearby cars onto the CAV's path.
+
+Human-driven cars (`human: true`) are tracked like CAVs but never stepped: from `HORIZON_M`
+before a zone entry until they have left it they are occupants of that zone's coordinator
+(`track`), and every update re-checks the plans held there; a plan that no longer keeps clear
+of them is flagged `broken` for its CAV's own thread to act on. CAVs that yield become
+occupants too, so the others keep clear of them in turn.
 """
 
 from __future__ import annotations
@@ -15,6 +21,7 @@ from collections.abc import Iterable
 from mainframe.baselines import Baseline, ZoneCar, baseline_for
 from mainframe.cav import CavCore, CavParams, Others
 from mainframe.coordinator import Coordinator, PlanAnswer, PlanQuery
+from mainframe.occupancy import Envelope, Occupant, latest, window
 from mainframe.scenario import Scenario
 from minicity.errors import InputError
 
@@ -22,6 +29,8 @@ NS = 1_000_000_000
 LANE_HALF_WIDTH = 0.06  # [m] a car this close to a path is in its lane
 LOOK_AHEAD = 3.0  # [m] leaders further than this do not matter to IDM at these speeds
 REAR_OVERHANG = 0.0125  # [m] rear axle → rear bumper
+HORIZON_M = 2.0  # [m] a human car is an occupant of a zone from this far before its entry
+HOLD_BACK_M = 0.3  # [m] a yielding CAV stops this far (+ γ) short of a conflict point
 
 
 class World:
@@ -75,6 +84,7 @@ class World:
                     start_ns=epoch_ns + int(start_s * NS),
                     release_ns=epoch_ns + int(v.release_s * NS),
                     entry_speed=first.entry_speed, stage_s=stage_s, s=stage_s,
+                    mode="human" if v.human else "staged",
                 )
 
     @property
@@ -84,7 +94,87 @@ class World:
 
     # --- what a CAV asks of the world ---------------------------------------------------
     def others(self, plan: object = None) -> Others:
-        return Others(self.leader, plan or self.plan, self.exit, self.baseline_accel)
+        return Others(self.leader, plan or self.plan, self.exit, self.baseline_accel,
+                      self.occupy, self.hold)
+
+    # --- uncontrolled cars --------------------------------------------------------------
+    def occupant(self, cav: CavCore, zone: str) -> Occupant | None:
+        """`cav` as an occupant of `zone`, if it is within the horizon and not yet out."""
+        zp = self.scenario.road.zones[zone].paths.get(cav.path_id)
+        if zp is None:
+            return None
+        s = cav.front - zp.entry_s
+        if cav.path.closed:  # within the horizon before the entry, else past it
+            s %= cav.path.length
+            if s > cav.path.length - HORIZON_M:
+                s -= cav.path.length
+        if not -HORIZON_M <= s <= zp.length + cav.params.length + self.scenario.safety.gamma:
+            return None
+        since = 0.0 if cav.mode == "human" else (cav.yield_since_ns - self.epoch_ns) / NS
+        return Occupant(cav.id, cav.path_id, s, max(cav.v, 0.0),
+                        (cav.pose_ns - self.epoch_ns) / NS, cav.params.length, since,
+                        human=cav.mode == "human")
+
+    def track(self, human: CavCore) -> None:
+        """Update a human car's occupancy of every zone on its path; flag broken plans."""
+        if not human.pose_ns:
+            return
+        for zid in self.scenario.road.zones:
+            occ = self.occupant(human, zid)
+            with self._zone_locks[zid]:
+                coord = self.coordinators[zid]
+                if occ is None:
+                    coord.vacate(human.id)
+                else:
+                    coord.occupy(occ)
+                broken = coord.violations()
+            for vid in broken:
+                self.cavs[vid].broken = True
+
+    def take_over(self, cav: CavCore) -> None:
+        """A station took `cav` over (its agent reports manual mode): from now on a human
+        drives it — its plans go, and it is tracked as an occupant like a human car."""
+        for zid in self.scenario.road.zones:
+            with self._zone_locks[zid]:
+                self.coordinators[zid].exit(cav.id)
+        cav.mode, cav.plan, cav.zone = "human", None, None
+        self.track(cav)
+
+    def occupy(self, zone: str, cav: CavCore) -> None:
+        """A yielding CAV's state as an occupant of its zone; flags the plans it breaks."""
+        occ = self.occupant(cav, zone)
+        if occ is None:
+            return
+        with self._zone_locks[zone]:
+            coord = self.coordinators[zone]
+            coord.occupy(occ)
+            broken = coord.violations()
+        for vid in broken:
+            self.cavs[vid].broken = True
+
+    def hold(self, zone: str, cav: CavCore) -> float | None:
+        """Path s (front bumper) where a yielding `cav` must stop: short of the nearest
+        conflict point ahead that an occupant with priority (humans, then earlier yielders)
+        may reach before `cav` can have cleared it."""
+        me = self.occupant(cav, zone)
+        if me is None:
+            return None
+        z = self.scenario.road.zones[zone]
+        env = Envelope()
+        with self._zone_locks[zone]:
+            rivals = [o for o in self.coordinators[zone].occupants
+                      if o.vehicle != cav.id and (o.human or o.since < me.since)]
+        sf = self.scenario.safety
+        for con in sorted(z.conflicts_of(cav.path_id), key=lambda c: c.s_i):
+            stop_at = con.s_i - sf.gamma - HOLD_BACK_M
+            if con.kind == "diverge" or me.s > stop_at:
+                continue  # behind it, or too late to stop for it: it goes on
+            mine_to = me.t + latest(con.s_i + me.length + sf.gamma - me.s, me.v, env)
+            for o in rivals:
+                win = window(o, con.s_j, env, sf) if o.path == con.path_j else None
+                if win is not None and win[0] <= mine_to:
+                    return z.paths[cav.path_id].entry_s + stop_at
+        return None
 
     def leader(self, cav: CavCore) -> tuple[float, float]:
         """(net gap [m], leader speed [m/s]) of the nearest car ahead in `cav`'s lane."""
@@ -149,4 +239,4 @@ class World:
             yield ZoneCar(cav.id, cav.path_id, s_local, cav.v, gap, v_lead, cav.params.length)
 
     def done(self) -> bool:
-        return all(c.mode == "parked" for c in self.cavs.values())
+        return all(c.mode in ("parked", "human") for c in self.cavs.values())

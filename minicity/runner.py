@@ -107,6 +107,9 @@ def _run_sim(scenario: Scenario, seeds: list[int], mcap: Path,
              prefix: str) -> list[tuple[int, int]]:
     if scenario.spec.drones:
         raise InputError(scenario.source, "drones", "--mode sim does not step drones: run hil")
+    if any(v.human for v in scenario.spec.vehicles):
+        raise InputError(scenario.source, "vehicles", "--mode sim does not seat the scripted "
+                         "human drivers (they drive through a station): run hil")
     windows = []
     with McapLog(mcap, Keys(prefix), metadata={"mode": "sim"}) as log_file:
         for k, seed in enumerate(seeds):
@@ -159,9 +162,18 @@ def _hil_run(net: LocalNet, link: Link, scenario: Scenario, k: int, seed: int, l
                 want.add(("emulator", v.id))
             bus = ["--can-interface", v.can_interface, "--can-channel", v.can_channel] \
                 if v.physical and v.can_interface and v.can_channel else []
+            seat = ["--station", f"st{v.id}"] if v.human else []
             children.append(group.spawn(f"agent{v.id}", minicity_argv(
-                "agent", "--car", v.id, "--map", scenario.road.source, *bus)))
+                "agent", "--car", v.id, "--map", scenario.road.source, *bus, *seat)))
             want.add(("agent", v.id))
+            if v.human:  # the scripted human at its station, pulling away at its start time
+                children.append(group.spawn(f"station{v.id}", minicity_argv(
+                    "drive", "--car", v.id, "--station", f"st{v.id}", "--map",
+                    scenario.road.source, "--input", "script", "--headless", "--path", v.path,
+                    "--seed", str(seed * 1000 + i), "--scenario", scenario.name,
+                    "--start-s", f"{(cav.start_ns - world.epoch_ns) / NS:.3f}",
+                    "--session-out", str(logs / f"session-run{k}-car{v.id}.mcap"))))
+                want.add(("station", f"st{v.id}"))
         for i, d in enumerate(spec.drones):
             children.append(group.spawn(f"drone{d.id}", minicity_argv(
                 "drone-emulator", "--drone", d.id, "--x", str(d.x), "--y", str(d.y),
@@ -248,7 +260,7 @@ def _progress(scenario: Scenario, epoch: int, status: list[MainframeStatus],
     tty = sys.stderr.isatty()
     last_line = 0.0
     done_since: float | None = None
-    n = len(scenario.spec.vehicles)
+    n = sum(not v.human for v in scenario.spec.vehicles)
     while time.time_ns() < deadline:
         _check_children(children)
         st = status[-1] if status else None

@@ -69,14 +69,19 @@ def _coordinator(*occupants: Occupant) -> Coordinator:
     return c
 
 
+def _planned_past(human: Occupant, path: str, node: str):
+    """Plan CAV c1 on `path` entering at t = 0 around `human`: (coordinator, its plan, the
+    conflict `node` seen from `path`, the human's window there)."""
+    coord = _coordinator(human)
+    answer = coord.plan(PlanQuery("c1", path, 0.0, 0.4))
+    assert answer.feasible, answer.reason
+    con = next(c for c in ROUNDABOUT.conflicts_of(path) if c.node == node)
+    return coord, coord.held[0].trajectory, con, window(human, con.s_j, ENV, SAFETY)
+
+
 def test_a_cav_crossing_a_human_keeps_clear_of_its_window():
     human = Occupant("h", "P2", s=4.0, v=0.4, t=0.0)  # 0.7 m before n2 on P2
-    coord = _coordinator(human)
-    answer = coord.plan(PlanQuery("c1", "P1", 0.0, 0.4))
-    assert answer.feasible, answer.reason
-    held = coord.held[0].trajectory
-    n2 = next(c for c in ROUNDABOUT.conflicts_of("P1") if c.node == "n2")
-    t_from, t_to = window(human, n2.s_j, ENV, SAFETY)
+    coord, held, n2, (t_from, t_to) = _planned_past(human, "P1", "n2")
     t_in = sampled_time_at(held, n2.s_i)
     before = t_in <= t_from
     after = sampled_short_of(held, n2.s_i, t_to, SAFETY) >= -1e-7
@@ -98,12 +103,7 @@ def test_behind_a_human_in_its_lane_the_cav_exits_after_it():
 
 def test_at_a_merge_the_cav_goes_before_or_stays_behind_to_the_exit():
     human = Occupant("h", "P3", s=2.0, v=0.3, t=0.0)  # merges into P2 at n1 (P3 s=3.4)
-    coord = _coordinator(human)
-    answer = coord.plan(PlanQuery("c1", "P2", 0.0, 0.4))
-    assert answer.feasible, answer.reason
-    held = coord.held[0].trajectory
-    n1 = next(c for c in ROUNDABOUT.conflicts_of("P2") if c.node == "n1")
-    t_from, t_to = window(human, n1.s_j, ENV, SAFETY)
+    _, held, n1, (t_from, _) = _planned_past(human, "P2", "n1")
     if sampled_time_at(held, n1.s_i) > t_from:  # not before it: then behind it to the exit
         exit_to = window(human, 5.8 + n1.s_j - n1.s_i, ENV, SAFETY)[1]
         assert sampled_short_of(held, 5.8, exit_to, SAFETY) >= -1e-7

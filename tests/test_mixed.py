@@ -1,0 +1,94 @@
+"""Mixed traffic in the mainframe's world: human cars as occupants, broken plans, yielding."""
+
+from __future__ import annotations
+
+import pytest
+
+from mainframe.cav import NS, CavCore
+from mainframe.coordinator import PlanQuery
+from mainframe.scenario import load_scenario
+from mainframe.world import HOLD_BACK_M, World
+
+ZONE = "roundabout"
+
+
+@pytest.fixture
+def world() -> World:
+    return World(load_scenario("mixed"), epoch_ns=0)
+
+
+def _put(cav: CavCore, front: float, v: float, t: float) -> None:
+    """Poses of `cav` with its front bumper at zone-local `front` at time t, moving at v."""
+    entry = cav.road.zones[ZONE].paths[cav.path_id].entry_s
+    for k in range(10, -1, -1):
+        s = cav.path.wrap(entry + front - v * k * 0.01 - cav.params.front_offset)
+        pose = cav.path.pose(s)
+        cav.on_pose(pose.x, pose.y, pose.heading, int((t - k * 0.01) * NS))
+
+
+def test_the_human_car_is_tracked_not_driven(world: World):
+    human = world.cavs["4"]
+    assert human.mode == "human" and not world.done()
+    _put(human, 1.0, 0.4, 2.0)
+    world.track(human)
+    (occ,) = world.coordinators[ZONE].occupants
+    assert occ.vehicle == "4" and occ.human and occ.s == pytest.approx(1.0, abs=1e-3)
+    assert occ.v == pytest.approx(0.4, abs=0.01)
+    _put(human, 5.0, 0.4, 12.0)  # the rear is γ past the zone exit (3.8 m): out
+    world.track(human)
+    assert world.coordinators[ZONE].occupants == ()
+
+
+def _unseen_then_near(world: World) -> tuple[CavCore, CavCore]:
+    """Car 1 plans its pass while the human is beyond the horizon; then the human shows up
+    1 m before the zone at full speed, due at the merge while car 1 is."""
+    human, cav = world.cavs["4"], world.cavs["1"]
+    _put(human, -3.0, 0.5, 0.0)
+    world.track(human)
+    assert world.coordinators[ZONE].occupants == ()
+    answer, _ = world.plan(ZONE, PlanQuery("1", "P2", 1.0, 0.4))
+    assert answer.feasible and not cav.broken
+    _put(human, -1.0, 0.5, 0.5)
+    world.track(human)
+    assert cav.broken
+    return human, cav
+
+
+def test_a_human_that_turns_up_breaks_the_plan_and_the_cav_in_the_zone_yields(world: World):
+    human, cav = _unseen_then_near(world)
+    cav.mode, cav.zone, cav._entered = "zone", cav.zones()[0], True
+    _put(cav, 2.0, 0.4, 6.0)
+    ref = cav.step(6 * NS, world.others())
+    assert cav.mode == "yield" and not cav.broken and ref is not None and ref.kind == "speed"
+    coord = world.coordinators[ZONE]
+    assert coord.held == () and {o.vehicle for o in coord.occupants} == {"1", "4"}
+    gamma = world.scenario.safety.gamma
+    entry = coord.zone.paths["P2"].entry_s
+    assert world.hold(ZONE, cav) == pytest.approx(entry + 5.4 - gamma - HOLD_BACK_M, abs=1e-3)
+
+    # The human goes through; once its rear has cleared the merge, car 1 may go on.
+    _put(human, 3.4 + 0.1 + gamma + 0.01, 0.4, 9.0)
+    world.track(human)
+    assert world.hold(ZONE, cav) is None
+
+
+def test_a_broken_plan_before_the_entry_is_asked_again(world: World):
+    _, cav = _unseen_then_near(world)
+    cav.mode, cav.zone = "zone", cav.zones()[0]
+    _put(cav, -0.2, 0.4, 0.5)  # 0.2 m before the entry
+    cav.step(int(0.5 * NS), world.others())
+    assert cav.mode in ("zone", "fallback") and not cav.broken
+    assert cav.events[-1].kind in ("plan", "no_plan")
+    held = {p.vehicle for p in world.coordinators[ZONE].held}
+    assert (cav.mode == "zone") == ("1" in held)
+    assert world.coordinators[ZONE].violations() == []
+
+
+def test_a_cav_taken_over_at_its_station_becomes_a_human_car(world: World):
+    cav = world.cavs["1"]
+    assert world.plan(ZONE, PlanQuery("1", "P2", 1.0, 0.4))[0].feasible
+    _put(cav, 0.5, 0.4, 2.0)
+    world.take_over(cav)
+    coord = world.coordinators[ZONE]
+    assert cav.mode == "human" and coord.held == ()
+    assert [(o.vehicle, o.human) for o in coord.occupants] == [("1", True)]
