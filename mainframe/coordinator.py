@@ -219,7 +219,11 @@ class Coordinator:
                 if con.path_j != occ.path or con.kind == "diverge":
                     continue
                 win = window(occ, con.s_j, env, self.safety)
-                if win is None:
+                rest = [(c.s_i, c.node) for c in conflicts if c.s_i > con.s_i] + [(S, "exit")]
+                if win is None:  # its rear is past the point: at a merge, ahead of i on the rest
+                    if con.kind == "merge":
+                        fixed += self._after(occ, rest, path, occ.path, t0, env, margin,
+                                             offset=con.s_j - con.s_i)
                     continue
                 win = (win[0], win[1] + margin)
                 label = f"reserved:{occ.vehicle}@{con.node}"
@@ -227,7 +231,6 @@ class Coordinator:
                     fixed.append((ReservationConstraint(con.s_i, *win), label))
                     continue
                 before = [(ReservationConstraint(con.s_i, win[0], t0 + _FAR), label)]
-                rest = [(c.s_i, c.node) for c in conflicts if c.s_i > con.s_i] + [(S, "exit")]
                 after = self._after(occ, [(con.s_i, con.node), *rest], path, occ.path, t0, env,
                                     margin, offset=con.s_j - con.s_i)
                 choices.append((before, after))

@@ -128,3 +128,16 @@ def test_a_cav_that_leaves_its_plan_becomes_an_occupant():
     assert coord.held == () and [o.vehicle for o in coord.occupants] == ["c1"]
     coord.exit("c1")
     assert coord.occupants == ()
+
+
+def test_a_human_already_past_the_merge_is_still_followed_to_the_exit():
+    human = Occupant("h", "P3", s=3.6, v=0.2, t=0.0)  # rear γ past the merge (P3 s=3.4)
+    coord = _coordinator(human)
+    query = PlanQuery("c1", "P2", 0.0, 0.4)
+    ((request, labels),) = coord.requests(query)
+    assert [r.p_i for r in request.reserved] == [5.8] and labels["reserved:0"] == "reserved:h@exit"
+    assert request.reserved[0].t_from < -1e5  # only after it
+    answer = coord.plan(query)
+    assert answer.feasible, answer.reason
+    exit_to = window(human, 5.8 + 3.4 - 5.4, ENV, SAFETY)[1]
+    assert sampled_short_of(coord.held[0].trajectory, 5.8, exit_to, SAFETY) >= -1e-7
