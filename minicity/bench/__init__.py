@@ -10,7 +10,11 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from typing import Any
+from collections.abc import Iterable
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # `minicity` builds its parser from this module: keep it light
+    import psutil
 
 # name → (module, one-line help); `minicity.cli` nests these under `minicity bench`.
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -33,3 +37,17 @@ def emit(result: dict[str, Any]) -> None:
     """Print a benchmark's result as one JSON object (the `--json` flag is accepted, always on)."""
     sys.stdout.write(json.dumps(result, indent=2) + "\n")
     sys.stdout.flush()
+
+
+def cpu_seconds(procs: Iterable[psutil.Process]) -> float:
+    """[s] user + system CPU time of `procs` so far (one that has exited counts 0)."""
+    import psutil
+
+    total = 0.0
+    for p in procs:
+        try:
+            t = p.cpu_times()
+            total += t.user + t.system
+        except psutil.NoSuchProcess:
+            pass
+    return total

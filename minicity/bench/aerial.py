@@ -27,7 +27,7 @@ from pathlib import Path
 
 import psutil
 
-from minicity.bench import emit
+from minicity.bench import cpu_seconds, emit
 from minicity.link import Link
 from minicity.localnet import LocalNet
 from minicity.probe import percentile
@@ -52,17 +52,6 @@ def _udp_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
-
-
-def _cpu(procs: list[psutil.Process]) -> float:
-    total = 0.0
-    for p in procs:
-        try:
-            t = p.cpu_times()
-            total += t.user + t.system
-        except psutil.NoSuchProcess:
-            pass
-    return total
 
 
 def _start(net: LocalNet, n: int, telemetry_hz: float) -> tuple[list[Child], list[Child], Child]:
@@ -102,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
             rx0 = [c.status.mavlink_rx if c.status else 0 for c in clients]
             procs = [psutil.Process(c.pid) for c in emulators + agents]
             others = [psutil.Process(mocap.pid), psutil.Process(net.router.pid)]  # type: ignore[union-attr]
-            cpu0, other0, t0 = _cpu(procs), _cpu(others), time.monotonic()
+            cpu0, other0, t0 = cpu_seconds(procs), cpu_seconds(others), time.monotonic()
             sent: list[tuple[int, int, float]] = []  # (drone, stamp, target height)
             period = 1.0 / (args.cmd_hz * n)
             k = 0
@@ -117,7 +106,7 @@ def run(args: argparse.Namespace) -> int:
                 next_t += period
                 time.sleep(max(0.0, next_t - time.monotonic()))
             wall = time.monotonic() - t0
-            busy, busy_other = _cpu(procs) - cpu0, _cpu(others) - other0
+            busy, busy_other = cpu_seconds(procs) - cpu0, cpu_seconds(others) - other0
             statuses: list[DroneStatus | None] = [c.status for c in clients]
         rx_hz = [((s.mavlink_rx if s else 0) - r0) / wall for s, r0 in zip(statuses, rx0,
                                                                           strict=True)]

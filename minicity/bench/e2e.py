@@ -18,7 +18,7 @@ from pathlib import Path
 
 import psutil
 
-from minicity.bench import emit
+from minicity.bench import cpu_seconds, emit
 from minicity.link import Link
 from minicity.localnet import LocalNet
 from minicity.probe import percentile
@@ -33,17 +33,6 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--cars", type=int, default=15)
     parser.add_argument("--seconds", type=float, default=10.0, help="measurement window")
     parser.add_argument("--rate", type=float, default=50.0, help="agents' control rate [Hz]")
-
-
-def _cpu(procs: list[psutil.Process]) -> float:
-    total = 0.0
-    for p in procs:
-        try:
-            t = p.cpu_times()
-            total += t.user + t.system
-        except psutil.NoSuchProcess:
-            pass
-    return total
 
 
 def run(args: argparse.Namespace) -> int:
@@ -83,9 +72,9 @@ def run(args: argparse.Namespace) -> int:
                 for p in pubs:
                     p.put(SpeedRef(p.header(), now, now + NS // 2, "C", 0.3))
                 if cpu0 is None and time.monotonic() > t_end - args.seconds:
-                    cpu0, wall0 = _cpu(procs), time.monotonic()
+                    cpu0, wall0 = cpu_seconds(procs), time.monotonic()
                 time.sleep(0.1)
-            busy = _cpu(procs) - (cpu0 or 0.0)
+            busy = cpu_seconds(procs) - (cpu0 or 0.0)
             wall = time.monotonic() - (wall0 or time.monotonic())
         for c in children:
             c.popen.terminate()
