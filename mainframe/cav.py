@@ -388,11 +388,7 @@ class CavCore:
         hold = others.hold(z.zone, self)
         if hold is not None and self.ahead(hold) < gap:  # a stopped obstacle at the point
             gap, v_lead = max(0.0, self.ahead(hold)), 0.0
-        a = acceleration(self._v_cmd, gap, v_lead, self.idm)
-        if abs(self._v_cmd - self.v) > 0.1:
-            self._v_cmd = self.v
-        self._v_cmd = max(0.0, self._v_cmd + a * dt)
-        return Ref("speed", self.path_id, speed=self._v_cmd, accel=a)
+        return self._speed_ref(acceleration(self._v_cmd, gap, v_lead, self.idm), dt)
 
     def _fallback(self, now_ns: int, others: Others) -> Ref | None:
         """Stopped (or stopping) before the entry: retry with a start from rest."""
@@ -428,11 +424,7 @@ class CavCore:
         gap, v_lead = others.leader(self)
         if self.mode == "parked":
             gap = min(gap, self._park_gap())
-        a = acceleration(self._v_cmd, gap, v_lead, self.idm)
-        if abs(self._v_cmd - self.v) > 0.1:
-            self._v_cmd = self.v  # re-sync the integrator with the car
-        self._v_cmd = max(0.0, self._v_cmd + a * dt)
-        return Ref("speed", self.path_id, speed=self._v_cmd, accel=a)
+        return self._speed_ref(acceleration(self._v_cmd, gap, v_lead, self.idm), dt)
 
     def _baseline(self, now_ns: int, others: Others, dt: float) -> Ref | None:
         z = self.zone
@@ -447,6 +439,11 @@ class CavCore:
         if a is None:
             gap, v_lead = others.leader(self)
             a = acceleration(self._v_cmd, gap, v_lead, self.idm)
+        return self._speed_ref(a, dt)
+
+    def _speed_ref(self, a: float, dt: float) -> Ref:
+        """A speed set-point: `a` integrated over dt into the commanded speed, which is re-synced
+        with the car's when the two have drifted apart (after a stop, a fallback, a plan)."""
         if abs(self._v_cmd - self.v) > 0.1:
             self._v_cmd = self.v
         self._v_cmd = max(0.0, self._v_cmd + a * dt)

@@ -242,8 +242,8 @@ class Coordinator:
                ) -> list[tuple[ReservationConstraint, str]]:
         """Pass-after-only reservations at i's zone-local `points` (occupant's s = s + offset)."""
         out = []
+        shift = offset if offset is not None else self._offset(path, occ_path)
         for s_i, node in points:
-            shift = offset if offset is not None else self._offset(path, occ_path)
             win = window(occ, s_i + shift, env, self.safety)
             if win is not None and s_i > 0.0:
                 out.append((ReservationConstraint(s_i, t0 - _FAR, win[1] + margin),

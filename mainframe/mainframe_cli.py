@@ -147,6 +147,14 @@ class Mainframe:
                           (a.tf_ns - epoch) / NS, a.a, a.b, a.c, a.d, a.binding,
                           a.reason), a.compute_us
 
+    def _take_pose(self, car: CavCore, pose: MocapPose) -> None:
+        """A car's mocap pose into its core, and to the safety monitor where no ground truth
+        stands in (a physical car, or a run without --truth)."""
+        yaw = quaternion_yaw(pose.qx, pose.qy, pose.qz, pose.qw)
+        car.on_pose(pose.x, pose.y, yaw, pose.capture_ns)
+        if not self.use_truth or car.id in self.physical:
+            self.monitor.on_pose(car.id, pose.capture_ns, pose.x, pose.y, yaw)
+
     def cav_thread(self, cav: CavCore, stop: threading.Event) -> None:
         """Take the car's poses, step its mode machine, publish what it says, log its events.
 
@@ -170,11 +178,8 @@ class Mainframe:
                         pose = poses.get_nowait()
                     except queue.Empty:
                         break
-                yaw = quaternion_yaw(pose.qx, pose.qy, pose.qz, pose.qw)
-                cav.on_pose(pose.x, pose.y, yaw, pose.capture_ns)
+                self._take_pose(cav, pose)
                 last_pose = now
-                if not self.use_truth or cav.id in self.physical:
-                    self.monitor.on_pose(cav.id, pose.capture_ns, pose.x, pose.y, yaw)
             if cav.manual:  # a station took it over: a human drives it for the rest of the run
                 log.warning("car %s is driven from its station: tracked as a human car", cav.id)
                 self.world.take_over(cav)
@@ -201,10 +206,7 @@ class Mainframe:
                 pose = poses.get(timeout=0.05)
             except queue.Empty:
                 continue
-            yaw = quaternion_yaw(pose.qx, pose.qy, pose.qz, pose.qw)
-            car.on_pose(pose.x, pose.y, yaw, pose.capture_ns)
-            if not self.use_truth or car.id in self.physical:
-                self.monitor.on_pose(car.id, pose.capture_ns, pose.x, pose.y, yaw)
+            self._take_pose(car, pose)
             now = time.time_ns()
             if now - last_track >= HUMAN_PERIOD_NS:
                 last_track = now

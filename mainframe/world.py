@@ -21,7 +21,7 @@ from collections.abc import Iterable
 from mainframe.baselines import Baseline, ZoneCar, baseline_for
 from mainframe.cav import CavCore, CavParams, Others
 from mainframe.coordinator import Coordinator, PlanAnswer, PlanQuery
-from mainframe.occupancy import Envelope, Occupant, latest, window
+from mainframe.occupancy import Occupant, latest, window
 from mainframe.scenario import Scenario
 from minicity.errors import InputError
 
@@ -160,9 +160,10 @@ class World:
         if me is None:
             return None
         z = self.scenario.road.zones[zone]
-        env = Envelope()
+        coord = self.coordinators[zone]
+        env = coord.envelope  # the same assumptions the plans were made on
         with self._zone_locks[zone]:
-            rivals = [o for o in self.coordinators[zone].occupants
+            rivals = [o for o in coord.occupants
                       if o.vehicle != cav.id and (o.human or o.since < me.since)]
         sf = self.scenario.safety
         for con in sorted(z.conflicts_of(cav.path_id), key=lambda c: c.s_i):
