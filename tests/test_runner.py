@@ -164,3 +164,16 @@ def test_delivery_drone_meets_the_car_on_its_plan(tmp_path):
     assert d["rendezvous_error_m"] <= 0.1 and d["wait_s"] >= 0.0 and d["flight_s"] > 0.0
     assert res["summary"]["collisions"] == 0
 
+
+
+def test_mixed_traffic_with_a_scripted_human_over_three_seeds(tmp_path):
+    """Issue 7: 0 collisions over 3 seeds; the CAVs keep moving (vmin ≥ 0.05 m/s)."""
+    res = run_scenario(tmp_path, "mixed", "--no-plots")
+    assert res["seeds"] == [1, 2, 3] and len(res["runs"]) == 3
+    for run in res["runs"]:
+        s = run["summary"]
+        assert s["collisions"] == 0, run
+        assert s["vmin"] >= 0.05, run
+    assert {v["id"] for v in res["vehicles"]} == {"1", "2", "5", "7", "8"}  # the CAVs
+    sessions = sorted((tmp_path / "logs").glob("session-run*-car*.mcap"))
+    assert [p.name for p in sessions] == [f"session-run{k}-car4.mcap" for k in (1, 2, 3)]
