@@ -58,7 +58,12 @@ def zenoh_config(cfg: LinkConfig) -> zenoh.Config:
 
 
 class Publisher(Generic[T]):
-    """Sends one topic's messages on one key; stamps headers with `header()`."""
+    """Sends one topic's messages on one key; stamps headers with `header()`.
+
+    Any thread may send (a subscriber's callback often does); `close` may come from another
+    while one sends, so the Zenoh publisher is used under a lock — zenoh-python refuses a
+    concurrent undeclare ("Already borrowed") — and a closed publisher drops what it is given.
+    """
 
     def __init__(self, link: Link, topic: Topic[T], key: str) -> None:
         self.key = key
@@ -66,6 +71,8 @@ class Publisher(Generic[T]):
         self._link = link
         self._seq = 0
         self._seq_lock = threading.Lock()
+        self._lock = threading.Lock()  # guards _pub and _closed
+        self._closed = False
         self._pub = link.session.declare_publisher(
             key,
             encoding=zenoh.Encoding.APPLICATION_JSON,
@@ -85,7 +92,8 @@ class Publisher(Generic[T]):
 
     def matched(self) -> bool:
         """True once at least one subscriber anywhere matches this key."""
-        return bool(self._pub.matching_status.matching)
+        with self._lock:
+            return not self._closed and bool(self._pub.matching_status.matching)
 
     def wait_matched(self, timeout_s: float) -> bool:
         deadline = time.monotonic() + timeout_s
@@ -101,23 +109,28 @@ class Publisher(Generic[T]):
     def put_bytes(self, payload: bytes) -> None:
         delays = self._faults.decide(self.key, time.time_ns())
         if delays is None:
-            self._pub.put(payload)
+            self._send(payload)
             return
         for d in delays:
             if d <= 0:
-                self._pub.put(payload)
+                self._send(payload)
             else:
-                self._link.scheduler.call_later(d, self._put_late, payload)
+                self._link.scheduler.call_later(d, self._send, payload)
 
-    def _put_late(self, payload: bytes) -> None:
-        if not self._link.closed:
-            self._pub.put(payload)
+    def _send(self, payload: bytes) -> None:
+        with self._lock:
+            if not self._closed:
+                self._pub.put(payload)
 
     def close(self) -> None:
-        try:
-            self._pub.undeclare()
-        except zenoh.ZError:
-            pass
+        with self._lock:
+            if self._closed:
+                return
+            self._closed = True
+            try:
+                self._pub.undeclare()
+            except zenoh.ZError:
+                pass
 
 
 class Subscription(Generic[T]):

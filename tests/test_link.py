@@ -133,3 +133,31 @@ def test_link_closes_twice_and_never_scouts_by_multicast(link_env):
     link.close()
     link.close()
     assert zenoh_config(link_env.config).get_json("scouting/multicast/enabled") == "false"
+
+
+def test_closing_while_other_threads_publish_is_clean(link_env):
+    """A subscriber callback may be sending when the link closes (the test rigs relay mocap
+    that way): close waits for the send in flight and later sends are dropped, no error."""
+    link = Link(link_env.config, "test", "racer")
+    pub = link.publisher(BENCH, stream="race")
+    errors: list[BaseException] = []
+    go = threading.Event()
+
+    def hammer() -> None:
+        go.wait()
+        try:
+            for k in range(20_000):
+                pub.put(BenchSample(pub.header(), str(k)))
+        except BaseException as exc:  # noqa: BLE001 — the test is that nothing escapes
+            errors.append(exc)
+
+    threads = [threading.Thread(target=hammer) for _ in range(3)]
+    for t in threads:
+        t.start()
+    go.set()
+    time.sleep(0.05)
+    link.close()
+    for t in threads:
+        t.join(10)
+    assert errors == []
+    assert not pub.matched()
