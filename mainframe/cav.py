@@ -125,7 +125,7 @@ class CavParams:
     vmax: float = 0.5
     baseline_range: float = 2.0  # [m] the baseline controls from this far before the entry
     ref_valid_s: float = 0.5  # [s] a reference is stale after this (mainframe or link gone)
-    renew_s: float = 0.2  # [s] a standing reference is sent again this often
+    renew_s: float = 0.1  # [s] a standing reference is sent again this often (4 may be lost)
     speed_period_s: float = 0.05  # [s] speed set-points at 20 Hz
     step_s: float = 0.019  # [s] the mode machine at 50 Hz: every other pose at 100 Hz
     retry_s: float = 0.5  # [s] between plan attempts in fallback

@@ -29,6 +29,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "agent": ("vehicle_agent.agent_cli", "a car's onboard agent: tracking, watchdogs, CAN"),
     "mainframe": ("mainframe.mainframe_cli", "the mainframe: CAV threads, coordinators, safety"),
     "run": ("minicity.runner", "run a scenario end to end (hil: every part a process; sim)"),
+    "campaign": ("minicity.campaign", "a fault campaign: a scenario over a delay × loss grid"),
     "plan": ("mainframe.plan_cli", "plan minimal exit times for requests in a JSONL file"),
     "map": ("mainframe.map_cli", "inspect and draw road maps"),
     "mocap": ("mocap_bridge.cli", "motion-capture bridge: emulated, real (motioncapture) or mixed"),

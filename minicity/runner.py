@@ -44,7 +44,11 @@ LEAD_S = 1.5  # [s] between the start command and the first car's start
 
 
 class RunFailedError(MinicityError):
-    """A process died or the safety monitor stopped the run."""
+    """A process died or the safety monitor stopped the run (`safety_stop`)."""
+
+    def __init__(self, message: str, safety_stop: bool = False) -> None:
+        super().__init__(message)
+        self.safety_stop = safety_stop
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -69,30 +73,47 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--runs", "", f"must be ≥ 1, got {runs}")
     seeds = [args.seed + k for k in range(runs)]
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    mcap = out / "run.mcap"
     _raise_on_sigterm()
     try:
-        if args.mode == "sim":
-            windows = _run_sim(scenario, seeds, mcap, args.prefix)
-        else:
-            windows = _run_hil(scenario, seeds, out, mcap, args.variant, args.connect,
-                               args.prefix)
+        report = experiment(scenario, seeds, out, args.mode, args.variant, args.connect,
+                            args.prefix, plots=not args.no_plots)
     except RunFailedError as exc:
         print(f"minicity run: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print("minicity run: interrupted; every process stopped", file=sys.stderr)
         return 130
-    results = [compute(scenario, read_log(mcap, args.prefix, a, b), args.mode, seed)
+    print(table(report))
+    print(f"\nwrote {out / 'results.json'}, {out / 'run.mcap'}"
+          + ("" if args.no_plots else ", plots"))
+    return 0
+
+
+def experiment(scenario: Scenario, seeds: list[int], out: Path, mode: str,
+               variant: str | None = None, connect: str | None = None,
+               prefix: str = "minicity", plots: bool = True,
+               keep_going: bool = False) -> dict[str, Any]:
+    """Run `scenario` once per seed into `out` (run.mcap, results.json, plots) and return the
+    report. A run stopped by the safety monitor raises RunFailedError, unless `keep_going`:
+    then it is scored from its log like any other and named in the report's `stopped` list
+    (a fault campaign wants to know what a stopped run did, and to go on with the next)."""
+    out.mkdir(parents=True, exist_ok=True)
+    mcap = out / "run.mcap"
+    stopped: list[str] = []
+    if mode == "sim":
+        windows = _run_sim(scenario, seeds, mcap, prefix)
+    else:
+        windows = _run_hil(scenario, seeds, out, mcap, variant, connect, prefix,
+                           stopped if keep_going else None)
+    results = [compute(scenario, read_log(mcap, prefix, a, b), mode, seed)
                for seed, (a, b) in zip(seeds, windows, strict=True)]
     report = _aggregate(results)
+    if keep_going:
+        report["stopped"] = stopped
     (out / "results.json").write_text(json.dumps(report, indent=2))
-    if not args.no_plots:
-        plot_all(scenario, mcap, windows, results, out, args.prefix)
-    print(table(report))
-    print(f"\nwrote {out / 'results.json'}, {mcap}" + ("" if args.no_plots else ", plots"))
-    return 0
+    if plots:
+        plot_all(scenario, mcap, windows, results, out, prefix)
+    return report
 
 
 def _raise_on_sigterm() -> None:
@@ -125,7 +146,10 @@ def _run_sim(scenario: Scenario, seeds: list[int], mcap: Path,
 
 # --- hil --------------------------------------------------------------------------------------
 def _run_hil(scenario: Scenario, seeds: list[int], out: Path, mcap: Path,
-             variant: str | None, connect: str | None, prefix: str) -> list[tuple[int, int]]:
+             variant: str | None, connect: str | None, prefix: str,
+             stopped: list[str] | None = None) -> list[tuple[int, int]]:
+    """Every run in turn; a run the safety monitor stops raises, or with `stopped` given is
+    noted there (its reason) and the next run goes on."""
     for v in scenario.spec.vehicles:  # a physical car's bus must be there: fail fast
         if v.physical:
             open_car_bus(v.id, v.can_interface, v.can_channel).shutdown()
@@ -136,8 +160,16 @@ def _run_hil(scenario: Scenario, seeds: list[int], out: Path, mcap: Path,
         with Link(net.client_config, "runner", "main", follow_faults=False) as link:
             _wait_alive(link, {("recorder", "rec")}, [recorder], 20)
             for k, seed in enumerate(seeds):
-                windows.append(_hil_run(net, link, scenario, k + 1, seed, logs, variant,
-                                        len(seeds)))
+                t_from = time.time_ns()
+                try:
+                    windows.append(_hil_run(net, link, scenario, k + 1, seed, logs, variant,
+                                            len(seeds)))
+                except RunFailedError as exc:
+                    if stopped is None or not exc.safety_stop:
+                        raise
+                    log.warning("run %d: %s", k + 1, exc)
+                    stopped.append(f"seed {seed}: {exc}")
+                    windows.append((t_from, time.time_ns()))
         recorder.popen.send_signal(signal.SIGINT)
         net.group.wait(recorder, 60)
     return windows
@@ -265,7 +297,8 @@ def _progress(scenario: Scenario, epoch: int, status: list[MainframeStatus],
         _check_children(children)
         st = status[-1] if status else None
         if st is not None and st.stopped:
-            raise RunFailedError(f"run {k} stopped by the safety monitor: {st.reason}")
+            raise RunFailedError(f"run {k} stopped by the safety monitor: {st.reason}",
+                                 safety_stop=True)
         if st is not None and st.done >= st.total:
             done_since = done_since or time.monotonic()
             if time.monotonic() - done_since > 1.0:

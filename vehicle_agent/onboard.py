@@ -141,7 +141,7 @@ class AgentCore:
         can_ok = self.status_rx_ns and now_ns - self.status_rx_ns <= p.can_timeout_ns
         if not can_ok:
             faults.append("can_status_stale")
-        steer = self._steer_along_path() if pose_ok else 0.0
+        steer = self._steer_along_path(now_ns) if pose_ok else 0.0
         self.faults = faults
         if self.estop:
             self.mode = "estop"
@@ -179,8 +179,12 @@ class AgentCore:
         return self._drive(min(v_cmd, p.max_speed), steer)
 
     # --- helpers --------------------------------------------------------------------
-    def _steer_along_path(self) -> float:
-        """Match the pose to the reference's path and compute the steering angle."""
+    def _steer_along_path(self, now_ns: int) -> float:
+        """Match the pose to the reference's path and compute the steering angle.
+
+        The pose is carried forward over its age (capture to now) at the wheel speed, so that
+        mocap latency and link delay do not turn into a tracking lag of v × age.
+        """
         assert self.pose is not None
         path_id = self.reference.path if self.reference is not None else self.track.path
         if not path_id:
@@ -189,8 +193,10 @@ class AgentCore:
         pose = self.pose
         yaw = math.atan2(2.0 * (pose.qw * pose.qz + pose.qx * pose.qy),
                          1.0 - 2.0 * (pose.qy * pose.qy + pose.qz * pose.qz))
+        ahead = self.wheel_speed * max(0.0, (now_ns - pose.capture_ns) / 1e9)
+        x, y = pose.x + ahead * math.cos(yaw), pose.y + ahead * math.sin(yaw)
         hint = self._proj.s if self._proj is not None and self.track.path == path_id else None
-        proj = path.project(pose.x, pose.y, yaw, hint=hint)
+        proj = path.project(x, y, yaw, hint=hint)
         self._proj = proj
         t = self.track
         t.path, t.s, t.lateral_error = path_id, proj.s, proj.offset

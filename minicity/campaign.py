@@ -1,0 +1,210 @@
+"""`minicity campaign SCENARIO --delay-ms … --loss … --mode hil|sim --out DIR`: fault campaigns.
+
+One experiment per grid cell (delay × loss × burst length, every seed), the faults applied to
+the chosen links from the run's start, each cell scored like any run. DIR gets
+`campaign.json` (per cell: the fault settings and the run's summary), `campaign.md` (a table),
+heat maps of collisions, min gap, vavg, stops and exit-time RMSE, and `cells/<cell>/` with
+each cell's run.mcap and results.json. A run the safety monitor stops is scored from its log
+and named in the cell; the campaign goes on.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import msgspec
+
+from mainframe.scenario import Scenario, load_scenario
+from minicity.errors import InputError
+from minicity.runner import RunFailedError, experiment
+from minicity.shell import setup_logging
+from schemas.admin import FaultRule, GilbertElliott
+
+log = logging.getLogger("minicity.campaign")
+
+# The links a campaign can disturb, as key expressions under the prefix. The stack has no
+# car-to-car (V2V) traffic: cars talk to the mainframe only, so V2V is not a link here.
+LINKS: dict[str, tuple[str, ...]] = {
+    "v2i": ("vehicle/*/reference", "vehicle/*/status"),  # mainframe ↔ cars
+    "mocap": ("mocap/*",),  # the mocap bridge → the agents and the mainframe
+    "station": ("vehicle/*/manual",),  # driver stations → their cars
+}
+METRICS = ("collisions", "min_gap_m", "vavg", "stops", "exit_time_rmse_pct")
+
+
+@dataclass(frozen=True, slots=True)
+class Cell:
+    delay_ms: float
+    loss: float
+    burst: float  # mean length of a loss burst in messages (1: independent losses)
+
+    @property
+    def label(self) -> str:
+        return f"d{self.delay_ms:g}-l{self.loss:g}-b{self.burst:g}"
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("scenario", help="scenario name (scenarios/NAME.yaml) or file")
+    parser.add_argument("--out", required=True, help="directory for campaign.json and cells")
+    parser.add_argument("--delay-ms", default="0,50,100,200", help="delays, comma-separated")
+    parser.add_argument("--jitter-ms", type=float, default=0.0,
+                        help="Gaussian jitter on every delay (std. deviation)")
+    parser.add_argument("--loss", default="0,0.1,0.3", help="loss probabilities")
+    parser.add_argument("--burst", default="1",
+                        help="mean loss-burst lengths in messages (1: independent losses; "
+                             "> 1: Gilbert-Elliott bursts with the same mean loss)")
+    parser.add_argument("--links", default="v2i,mocap",
+                        help=f"links to disturb, comma-separated: {', '.join(LINKS)}")
+    parser.add_argument("--mode", choices=["hil", "sim"], default="sim")
+    parser.add_argument("--seed", type=int, default=1, help="first seed")
+    parser.add_argument("--runs", type=int, default=1, help="seeds per cell")
+    parser.add_argument("--variant", help="one of the scenario's variants")
+    parser.add_argument("--prefix", default="minicity", help="key prefix of the runs")
+
+
+def _numbers(arg: str, text: str, low: float, high: float) -> list[float]:
+    try:
+        values = [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise InputError(arg, "", f"expected comma-separated numbers, got {text!r}") from None
+    if not values:
+        raise InputError(arg, "", "no values")
+    for v in values:
+        if not (low <= v <= high) or math.isnan(v):
+            raise InputError(arg, "", f"{v:g} is outside [{low:g}, {high:g}]")
+    return values
+
+
+def grid(args: argparse.Namespace) -> list[Cell]:
+    delays = _numbers("--delay-ms", args.delay_ms, 0.0, 10_000.0)
+    losses = _numbers("--loss", args.loss, 0.0, 1.0)
+    bursts = _numbers("--burst", args.burst, 1.0, 1e6)
+    return [Cell(d, p, b) for b in bursts for p in losses for d in delays]
+
+
+def links(text: str) -> list[str]:
+    names = [x.strip() for x in text.split(",") if x.strip()]
+    for n in names:
+        if n not in LINKS:
+            raise InputError("--links", "", f"unknown link {n!r} (known: {', '.join(LINKS)}; "
+                             "the cars have no V2V link)")
+    if not names:
+        raise InputError("--links", "", "no links")
+    return names
+
+
+def cell_rules(cell: Cell, names: list[str], jitter_ms: float, seed: int) -> list[FaultRule]:
+    """The fault rules of a cell: the same delay and loss on every key of every chosen link."""
+    burst = None
+    loss = cell.loss
+    if cell.burst > 1.0 and 0.0 < cell.loss < 1.0:
+        # Gilbert-Elliott with a lossless good and a lossy bad state: mean burst 1/p_bg,
+        # stationary share of the bad state p_gb / (p_gb + p_bg) = the cell's loss.
+        p_bg = 1.0 / cell.burst
+        burst = GilbertElliott(p_good_bad=min(1.0, loss * p_bg / (1.0 - loss)), p_bad_good=p_bg)
+        loss = 0.0
+    if cell.delay_ms == 0.0 and cell.loss == 0.0 and jitter_ms == 0.0:
+        return []
+    return [FaultRule(key=key, name=f"campaign:{name}:{key}", delay_ms=cell.delay_ms,
+                      jitter_ms=jitter_ms, loss=loss, burst=burst, seed=seed + i)
+            for name in names for i, key in enumerate(LINKS[name])]
+
+
+def run(args: argparse.Namespace) -> int:
+    setup_logging()
+    scenario = load_scenario(args.scenario, args.variant)
+    cells = grid(args)
+    names = links(args.links)
+    if args.runs < 1:
+        raise InputError("--runs", "", f"must be ≥ 1, got {args.runs}")
+    seeds = [args.seed + k for k in range(args.runs)]
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    entries: list[dict[str, Any]] = []
+    try:
+        for i, cell in enumerate(cells, 1):
+            log.info("cell %d/%d: delay %g ms, loss %g, burst %g on %s", i, len(cells),
+                     cell.delay_ms, cell.loss, cell.burst, ",".join(names))
+            entries.append(run_cell(scenario, cell, names, args, seeds, out))
+    except RunFailedError as exc:  # a process died: the campaign cannot go on
+        print(f"minicity campaign: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("minicity campaign: interrupted; every process stopped", file=sys.stderr)
+        return 130
+    report = summarise(scenario, args, names, seeds, entries)
+    (out / "campaign.json").write_text(json.dumps(report, indent=2))
+    text = table(report)
+    (out / "campaign.md").write_text(text + "\n")
+    from minicity.campaign_plots import heat_maps  # matplotlib only when writing
+
+    figures = heat_maps(report, out)
+    print(text)
+    print(f"\nwrote {out / 'campaign.json'}, {out / 'campaign.md'}, "
+          + ", ".join(str(f) for f in figures))
+    return 0
+
+
+def run_cell(scenario: Scenario, cell: Cell, names: list[str], args: argparse.Namespace,
+             seeds: list[int], out: Path) -> dict[str, Any]:
+    rules = cell_rules(cell, names, args.jitter_ms, args.seed)
+    faulty = msgspec.structs.replace(
+        scenario, spec=msgspec.structs.replace(scenario.spec,
+                                               faults=[*scenario.spec.faults, *rules]))
+    report = experiment(faulty, seeds, out / "cells" / cell.label, args.mode, args.variant,
+                        None, args.prefix, plots=False, keep_going=True)
+    return {"delay_ms": cell.delay_ms, "jitter_ms": args.jitter_ms, "loss": cell.loss,
+            "burst": cell.burst, "links": names, "seeds": seeds,
+            "summary": report["summary"], "stopped": report.get("stopped", []),
+            "dir": str(Path("cells") / cell.label)}
+
+
+def summarise(scenario: Scenario, args: argparse.Namespace, names: list[str],
+              seeds: list[int], entries: list[dict[str, Any]]) -> dict[str, Any]:
+    """campaign.json: the cells, and each cell's throughput against the fault-free one."""
+    clean = next((e for e in entries if e["delay_ms"] == 0 and e["loss"] == 0), None)
+    for e in entries:
+        e["throughput_loss_pct"] = _throughput_loss(e["summary"], clean["summary"]) \
+            if clean else None
+        e["safe"] = e["summary"].get("collisions") == 0
+    return {"scenario": scenario.name, "variant": args.variant, "mode": args.mode,
+            "links": names, "seeds": seeds, "jitter_ms": args.jitter_ms,
+            "cells": entries,
+            "collisions": sum(e["summary"].get("collisions") or 0 for e in entries),
+            "safe": all(e["safe"] for e in entries)}
+
+
+def _throughput_loss(cell: dict[str, Any], clean: dict[str, Any]) -> float | None:
+    """How much less traffic got through than without faults, in %: completed passes times
+    their mean zone speed, against the fault-free cell's."""
+    if not clean.get("completed") or not clean.get("vavg"):
+        return None
+    done = (cell.get("completed") or 0) * (cell.get("vavg") or 0.0)
+    return 100.0 * (1.0 - done / (clean["completed"] * clean["vavg"]))
+
+
+def table(report: dict[str, Any]) -> str:
+    def f(x: Any, spec: str) -> str:
+        return "-" if x is None else format(x, spec)
+
+    head = [f"# {report['scenario']} campaign ({report['mode']}; links "
+            f"{', '.join(report['links'])}; seeds {report['seeds']})", "",
+            "| delay ms | loss | burst | collisions | min gap m | vmin m/s | vavg m/s | "
+            "throughput loss % | stops | completed | exit RMSE % | safety stops |",
+            "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    rows = []
+    for e in report["cells"]:
+        s = e["summary"]
+        rows.append(f"| {e['delay_ms']:g} | {e['loss']:g} | {e['burst']:g} | {s['collisions']} | "
+                    f"{f(s['min_gap_m'], '.3f')} | {f(s['vmin'], '.3f')} | "
+                    f"{f(s['vavg'], '.3f')} | {f(e['throughput_loss_pct'], '.1f')} | "
+                    f"{s['stops']} | {s.get('completed', '-')} | "
+                    f"{f(s['exit_time_rmse_pct'], '.2f')} | {len(e['stopped'])} |")
+    return "\n".join(head + rows)
