@@ -35,7 +35,9 @@ from mainframe.roadmap import Path, RoadMap
 
 NS = 1_000_000_000
 Mode = Literal["staged", "release", "cruise", "zone", "baseline", "fallback", "yield", "parked",
-               "human"]
+               "human", "failed"]
+PLAN_DEVIATION_M = 0.15  # [m] a car this far behind or ahead of its zone plan has lost it
+REJOIN_FALLBACK_M = 1.0  # [m] a car handed back this close before a zone starts from rest
 
 
 @dataclass(frozen=True, slots=True)
@@ -56,6 +58,15 @@ class Ref:
     accel: float = 0.0
     stop_s: float | None = None  # stop: rear-axle s to stop at
 
+    def position(self, t_ns: int) -> float:
+        """A trajectory's rear-axle s at t (unwrapped): its start before t0, its final speed
+        after tf — as the agent tracks it."""
+        tau = (min(max(t_ns, self.t0_ns), self.tf_ns) - self.t0_ns) / NS
+        p = ((self.a * tau + self.b) * tau + self.c) * tau + self.d
+        if t_ns > self.tf_ns:
+            p += ((3 * self.a * tau + 2 * self.b) * tau + self.c) * (t_ns - self.tf_ns) / NS
+        return self.s0 + p
+
 
 @dataclass(frozen=True, slots=True)
 class ZoneOnPath:
@@ -68,7 +79,7 @@ class ZoneOnPath:
 class Event:
     """Something the results are made of: a plan, a zone entry or exit, a pass completed."""
 
-    kind: Literal["plan", "entry", "exit", "no_plan", "done"]
+    kind: Literal["plan", "entry", "exit", "no_plan", "done", "failed", "rejoined"]
     vehicle: str
     zone: str
     t_ns: int
@@ -164,6 +175,9 @@ class CavCore:
     plan: Ref | None = None  # the coordinator's plan while in a zone (None: no plan)
     broken: bool = False  # set from another thread: an uncontrolled car broke the plan
     manual: bool = False  # set from another thread: its agent reports manual mode
+    agent_gone: bool = False  # set from another thread: its agent's liveliness token went
+    agent_back: bool = False  # set from another thread: the token is back (agent restarted)
+    failed_ns: int = 0  # when its agent was found gone
     yield_since_ns: int = 0  # when it began to yield: earlier yielders have priority
     _sent_ns: int = 0
 
@@ -201,6 +215,28 @@ class CavCore:
         self.pose_ns = t_ns
         self._speed.add(t_ns / NS, self.odometer)
         self.v = self._speed.speed()
+
+    def rejoin(self, now_ns: int) -> None:
+        """Back under control after its agent failed (`World.hand_back` says why so)."""
+        self.plan = self._queued = self._current = None
+        self._v_cmd = 0.0
+        self.agent_gone = self.agent_back = False
+        self.events.append(Event("rejoined", self.id, self.zone.zone if self.zone else "",
+                                 now_ns, self.v))
+        z = self.zone
+        if z is None:
+            self.mode = "parked"
+            return
+        into = self.path.delta(z.entry, self.front)  # [m] past the entry (< 0: before it)
+        self._entered = 0.0 <= into
+        if self._entered:  # inside (or rolled past the exit: the yield step sees it out)
+            # it keeps the place in the yield order it had when it failed: those that began
+            # to yield for it must not wait for it in turn
+            self.mode, self.yield_since_ns = "yield", self.failed_ns or now_ns
+        elif into >= -REJOIN_FALLBACK_M:
+            self.mode, self._next_retry_ns = "fallback", now_ns
+        else:
+            self.mode = "cruise"
 
     # --- the step ---------------------------------------------------------------------
     def step(self, now_ns: int, others: Others) -> Ref | None:
@@ -327,6 +363,8 @@ class CavCore:
     def _in_zone(self, now_ns: int, others: Others) -> Ref | None:
         z = self.zone
         assert z is not None
+        if self._off_plan():  # stopped by a lost link or a hung process: it yields now
+            return self._broken(now_ns, others, 0.0)
         d = self.ahead(z.entry)
         if not self._entered and d <= 0.0:
             self._entered = True
@@ -358,6 +396,15 @@ class CavCore:
             self.mode = "cruise"
         self._v_cmd = self.v
         return None
+
+    def _off_plan(self) -> bool:
+        """Whether the car, at its last pose, is more than `PLAN_DEVIATION_M` from where its
+        active plan has it (the pose's own time: link delay is not a deviation)."""
+        plan = self.plan
+        if plan is None or plan.kind != "trajectory" or self.pose_ns < plan.t0_ns:
+            return False
+        return abs(self.path.delta(self.path.wrap(plan.position(self.pose_ns)), self.s)) \
+            > PLAN_DEVIATION_M
 
     def _broken(self, now_ns: int, others: Others, dt: float) -> Ref | None:
         """The plan no longer keeps clear of an uncontrolled car: before the entry ask again

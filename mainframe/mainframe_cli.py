@@ -20,8 +20,9 @@ import queue
 import threading
 import time
 from collections import Counter
+from collections.abc import Callable
 
-from mainframe.cav import NS, CavCore
+from mainframe.cav import NS, CavCore, Event
 from mainframe.coordinator import PlanAnswer, PlanQuery
 from mainframe.delivery import DroneModel, rendezvous
 from mainframe.messages import answer_message, event_message, reference_message
@@ -52,6 +53,7 @@ log = logging.getLogger("minicity.mainframe")
 POSE_STALE_NS = 500_000_000  # no pose for this long: stop renewing the car's reference
 MONITOR_PERIOD_S = 0.05
 HUMAN_PERIOD_NS = 50_000_000  # a human car's occupancy is updated at 20 Hz
+FUTURE_POSE_NS = 100_000_000  # a pose captured further ahead than this is not believed
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -91,6 +93,7 @@ class Mainframe:
         link.subscribe(STATUS, self._on_status)
         if use_truth:
             link.subscribe(TRUTH, self._on_truth)
+        link.watch_alive(self._on_alive, kind="agent")
 
     # --- inputs -------------------------------------------------------------------------
     def _on_run(self, msg: RunControl) -> None:
@@ -111,6 +114,20 @@ class Mainframe:
         if msg.mode == "auto":
             self.monitor.on_tracking(msg.car, msg.lateral_error, time.time_ns())
 
+    def _on_alive(self, kind: str, car: str, alive: bool) -> None:
+        """An agent's liveliness token came or went (killed: at once; hung: after its lease);
+        the car's thread acts on it."""
+        world = self.world
+        cav = world.cavs.get(car) if world is not None else None
+        if cav is None or cav.mode in ("human", "parked"):
+            return
+        if not alive:
+            log.warning("car %s: its agent is gone", car)
+            cav.agent_gone = True
+        elif cav.mode == "failed" or cav.agent_gone:
+            log.warning("car %s: its agent is back", car)
+            cav.agent_back = True
+
     def _on_truth(self, msg: TruthPose) -> None:
         if msg.body.startswith("car"):  # a drone over a car is not a collision
             self.monitor.on_pose(msg.body.removeprefix("car"), msg.header.stamp_ns, msg.x,
@@ -122,6 +139,10 @@ class Mainframe:
         if world is None:
             return PlanAnswerMsg(q.vehicle, q.path, False, q.t0_ns, 0, 0, 0, 0, 0, "no run",
                                  "no run has started")
+        cav = world.cavs.get(q.vehicle)
+        if cav is None or cav.path_id != q.path:  # a stranger would hold its path forever
+            return PlanAnswerMsg(q.vehicle, q.path, False, q.t0_ns, 0, 0, 0, 0, 0, "vehicle",
+                                 f"no vehicle {q.vehicle} on path {q.path} in this run")
         if q.path not in world.coordinators[zone].zone.paths:
             return PlanAnswerMsg(q.vehicle, q.path, False, q.t0_ns, 0, 0, 0, 0, 0, "path",
                                  f"path {q.path} does not pass through zone {zone}")
@@ -150,6 +171,11 @@ class Mainframe:
     def _take_pose(self, car: CavCore, pose: MocapPose) -> None:
         """A car's mocap pose into its core, and to the safety monitor where no ground truth
         stands in (a physical car, or a run without --truth)."""
+        if pose.capture_ns > time.time_ns() + FUTURE_POSE_NS:  # a forged or broken clock
+            self.link.ratelog.warning("future-pose", "car %s: pose captured %.3f s in the "
+                                      "future dropped", car.id,
+                                      (pose.capture_ns - time.time_ns()) / NS)
+            return
         yaw = quaternion_yaw(pose.qx, pose.qy, pose.qz, pose.qw)
         car.on_pose(pose.x, pose.y, yaw, pose.capture_ns)
         if not self.use_truth or car.id in self.physical:
@@ -185,23 +211,46 @@ class Mainframe:
                 self.world.take_over(cav)
                 self.human_thread(cav, stop)
                 return
+            if cav.agent_gone and cav.mode != "staged":
+                logged = self._log_events(cav, self._failed(cav, stop, logged))
+                continue
             if last_pose and now - last_pose < POSE_STALE_NS:
                 ref = cav.step(now, others)
                 if ref is not None:
                     pub.put(reference_message(ref, pub.header(), now))
-            while logged < len(cav.events):
-                event = cav.events[logged]
-                logged += 1
-                self.events.put(event_message(event, self.events.header(), cav.path_id,
-                                              self.world.epoch_ns))
+            logged = self._log_events(cav, logged)
 
-    def human_thread(self, car: CavCore, stop: threading.Event) -> None:
-        """Track a human-driven car: its poses make it an occupant of the zones ahead, at
-        most every `HUMAN_PERIOD_NS`; it is sent nothing."""
+    def _log_events(self, cav: CavCore, logged: int) -> int:
+        assert self.world is not None
+        while logged < len(cav.events):
+            event = cav.events[logged]
+            logged += 1
+            self.events.put(event_message(event, self.events.header(), cav.path_id,
+                                          self.world.epoch_ns))
+        return logged
+
+    def _failed(self, cav: CavCore, stop: threading.Event, logged: int) -> int:
+        """The car's agent is gone: nothing is sent to it; it is an obstacle the others plan
+        around until its agent is back, then it is handed back from where it stands."""
+        assert self.world is not None
+        cav.events.append(Event("failed", cav.id, cav.zone.zone if cav.zone else "",
+                                time.time_ns(), cav.v))
+        self.world.take_over(cav, "failed")
+        logged = self._log_events(cav, logged)
+        self.human_thread(cav, stop, until=lambda: cav.agent_back)
+        if cav.agent_back:
+            self.world.hand_back(cav, time.time_ns())
+            log.warning("car %s: handed back (%s)", cav.id, cav.mode)
+        return logged
+
+    def human_thread(self, car: CavCore, stop: threading.Event,
+                     until: Callable[[], bool] = lambda: False) -> None:
+        """Track a human-driven (or failed) car: its poses make it an occupant of the zones
+        ahead, at most every `HUMAN_PERIOD_NS`; it is sent nothing."""
         assert self.world is not None
         poses = self.poses[car.id]
         last_track = 0
-        while not stop.is_set() and not self.stop_run.is_set():
+        while not stop.is_set() and not self.stop_run.is_set() and not until():
             try:
                 pose = poses.get(timeout=0.05)
             except queue.Empty:
@@ -281,7 +330,7 @@ class Mainframe:
         world = self.world
         assert world is not None
         modes = Counter(c.mode for c in world.cavs.values())
-        cavs = len(world.cavs) - modes.get("human", 0)
+        cavs = len(world.cavs) - modes.get("human", 0) - modes.get("failed", 0)
         zones = Counter(c.zone.zone for c in world.cavs.values()
                         if c.zone is not None and c.mode in ("zone", "baseline"))
         with self.lock:

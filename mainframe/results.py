@@ -48,6 +48,7 @@ class RunLog:
     first_ns: int = 0
     last_ns: int = 0
     epoch_ns: int = 0  # the run's t = 0, from the runner's start message
+    faults: list[tuple[int, str]] = field(default_factory=list)  # process faults injected
     drone_results: list[CommandResult] = field(default_factory=list)
 
 
@@ -82,6 +83,8 @@ def read_log(path: str | Path, prefix: str, t_from: int = 0, t_to: int = 1 << 62
                     run = codec.decode(message.data, RunControl)
                     if run.command == "start":
                         log.epoch_ns = run.epoch_ns
+                    elif run.command == "fault":
+                        log.faults.append((run.header.stamp_ns, run.reason))
             except ValueError:
                 continue  # the log keeps garbage too; results ignore it
     log.truth = {b: sorted(s) for b, s in truth.items()}
@@ -290,7 +293,38 @@ def compute(scenario: Scenario, log: RunLog, mode: str, seed: int) -> dict[str, 
     }
     if any(d.deliver_to for d in scenario.spec.drones):
         out["delivery"] = delivery(log)
+    if log.faults:
+        out["process_faults"] = process_faults(log)
     return out
+
+
+def process_faults(log: RunLog) -> list[dict[str, Any]]:
+    """Per injected fault: when (s from the epoch), how long until the mainframe marked the
+    car failed (agent faults) and until every car had stopped (None: some never did)."""
+    out = []
+    for t, what in log.faults:
+        action, _, process = what.partition(" ")
+        car = process.removeprefix("agent")
+        failed = next((e.t_ns for e in log.events if e.kind == "failed" and e.vehicle == car
+                       and e.t_ns >= t), None) if process.startswith("agent") else None
+        bodies = [f"car{car}"] if process.startswith("agent") else [
+            b for b in log.truth if b.startswith("car")]
+        out.append({"fault": what, "at_s": (t - log.epoch_ns) / NS,
+                    "detected_s": None if failed is None else (failed - t) / NS,
+                    "stopped_s": _stopped(log, t, bodies)})
+    return out
+
+
+def _stopped(log: RunLog, t: int, bodies: list[str]) -> float | None:
+    """[s] after t until every car of `bodies` is below STOP_SPEED (None: one never is)."""
+    latest = t
+    for body in bodies:
+        samples = log.truth.get(body, [])
+        at = next((ts for ts, *_, v in samples if ts >= t and v < STOP_SPEED), None)
+        if at is None:
+            return None
+        latest = max(latest, at)
+    return (latest - t) / NS
 
 
 def delivery(log: RunLog, tolerance_m: float = 0.1) -> dict[str, Any]:

@@ -22,8 +22,9 @@ from mainframe.feasibility import Limits
 from mainframe.idm import IdmParams
 from mainframe.roadmap import RoadMap
 from mainframe.safety import Safety
-from minicity.config import load_file
+from minicity.config import field_of, load_file
 from minicity.errors import InputError
+from minicity.faults import check_rule
 from schemas.admin import FaultRule
 
 SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
@@ -85,6 +86,20 @@ class DroneSpec(msgspec.Struct, forbid_unknown_fields=True):
     height: float = 1.0  # [m] cruise height
 
 
+class ProcessFault(msgspec.Struct, forbid_unknown_fields=True, frozen=True):
+    """A process fault the runner injects at `at_s` after the run's epoch (hil only).
+
+    `kill`: SIGKILL. `stop`: SIGSTOP for `for_s`, then SIGCONT (a hung process whose
+    connections stay open). `restart`: SIGKILL, and the same command again `for_s` later.
+    `process` names a part of the run: agent<id>, emulator<id>, station<id>, mocap, mainframe.
+    """
+
+    at_s: float
+    process: str
+    action: Literal["kill", "stop", "restart"]
+    for_s: float = 0.0
+
+
 class ScenarioFile(msgspec.Struct, forbid_unknown_fields=True):
     map: str
     vehicles: list[VehicleSpec]
@@ -98,7 +113,9 @@ class ScenarioFile(msgspec.Struct, forbid_unknown_fields=True):
     safety: SafetySpec = SafetySpec()
     idm: IdmSpec = IdmSpec()
     mocap: MocapSpec = MocapSpec()
-    faults: list[FaultRule] = []
+    # link fault rules (FaultRule: `key`, delay, loss, …) and process faults (ProcessFault:
+    # `process`, `action`, `at_s`), in one list; `Scenario.link_faults`/`process_faults`
+    faults: list[dict[str, object]] = []
     drones: list[DroneSpec] = []
     variants: dict[str, dict[str, object]] = {}  # name → overrides, e.g. {baseline: {...}}
 
@@ -110,6 +127,8 @@ class Scenario(msgspec.Struct, frozen=True):
     source: str
     spec: ScenarioFile
     road: RoadMap
+    link_faults: list[FaultRule] = []
+    process_faults: list[ProcessFault] = []
 
     @property
     def limits(self) -> Limits:
@@ -152,7 +171,42 @@ def load_scenario(ref: str, variant: str | None = None) -> Scenario:
         spec = msgspec.convert(data, ScenarioFile)
     road = load_map(spec.map)
     _check(spec, road, source)
-    return Scenario(spec.name or path.stem, source, spec, road)
+    link_faults, process_faults = _faults(spec, source)
+    return Scenario(spec.name or path.stem, source, spec, road, link_faults, process_faults)
+
+
+def _faults(spec: ScenarioFile, source: str) -> tuple[list[FaultRule], list[ProcessFault]]:
+    """Split `faults:` into link rules and process faults, each checked with its index."""
+    rules, procs = [], []
+    ids = {v.id for v in spec.vehicles}
+    for i, item in enumerate(spec.faults):
+        where = f"faults[{i}]"
+        kind = ProcessFault if "process" in item else FaultRule
+        try:
+            fault = msgspec.convert(item, kind, strict=False)
+        except msgspec.ValidationError as exc:
+            field, reason = field_of(exc)
+            raise InputError(source, f"{where}.{field}" if field != "(top level)" else where,
+                             reason) from None
+        if isinstance(fault, FaultRule):
+            try:
+                check_rule(fault)
+            except ValueError as exc:
+                raise InputError(source, where, str(exc)) from None
+            rules.append(fault)
+            continue
+        name = fault.process
+        car = name.removeprefix("agent").removeprefix("emulator").removeprefix("station")
+        if name not in ("mainframe", "mocap") and (car == name or car not in ids):
+            raise InputError(source, f"{where}.process", f"{name!r} is no process of this "
+                             "run (agent<id>, emulator<id>, station<id>, mocap, mainframe)")
+        if fault.action == "restart" and name == "mainframe":
+            raise InputError(source, f"{where}.action", "the mainframe cannot be restarted "
+                             "within a run (its world starts with the run)")
+        if fault.at_s < -30.0 or fault.for_s < 0.0:
+            raise InputError(source, where, "at_s must be ≥ −30 and for_s ≥ 0")
+        procs.append(fault)
+    return rules, procs
 
 
 def _check(spec: ScenarioFile, road: RoadMap, source: str) -> None:

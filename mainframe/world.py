@@ -17,6 +17,7 @@ import math
 import threading
 import time
 from collections.abc import Iterable
+from typing import Literal
 
 from mainframe.baselines import Baseline, ZoneCar, baseline_for
 from mainframe.cav import CavCore, CavParams, Others
@@ -110,10 +111,11 @@ class World:
                 s -= cav.path.length
         if not -HORIZON_M <= s <= zp.length + cav.params.length + self.scenario.safety.gamma:
             return None
-        since = 0.0 if cav.mode == "human" else (cav.yield_since_ns - self.epoch_ns) / NS
+        uncontrolled = cav.mode in ("human", "failed")
+        since = 0.0 if uncontrolled else (cav.yield_since_ns - self.epoch_ns) / NS
         return Occupant(cav.id, cav.path_id, s, max(cav.v, 0.0),
                         (cav.pose_ns - self.epoch_ns) / NS, cav.params.length, since,
-                        human=cav.mode == "human")
+                        human=uncontrolled)
 
     def track(self, human: CavCore) -> None:
         """Update a human car's occupancy of every zone on its path; flag broken plans."""
@@ -131,14 +133,30 @@ class World:
             for vid in broken:
                 self.cavs[vid].broken = True
 
-    def take_over(self, cav: CavCore) -> None:
-        """A station took `cav` over (its agent reports manual mode): from now on a human
-        drives it — its plans go, and it is tracked as an occupant like a human car."""
+    def take_over(self, cav: CavCore, mode: Literal["human", "failed"] = "human") -> None:
+        """A station took `cav` over (its agent reports manual mode; from now on a human
+        drives it), or its agent is gone (`failed`: the motor controller stops it on its own,
+        or it rolls on): its plans go, and it is tracked as an occupant like a human car."""
         for zid in self.scenario.road.zones:
             with self._zone_locks[zid]:
                 self.coordinators[zid].exit(cav.id)
-        cav.mode, cav.plan, cav.zone = "human", None, None
+        cav.mode, cav.plan = mode, None
+        if mode == "human":
+            cav.zone = None
+        else:
+            cav.failed_ns = cav.pose_ns
         self.track(cav)
+
+    def hand_back(self, cav: CavCore, now_ns: int) -> None:
+        """A failed car's agent is back: the mainframe drives it again, from rest where it
+        stands. Inside a zone it yields to the exit; just before one it starts from rest on a
+        new plan (fallback); elsewhere it cruises to its next planning point."""
+        for zid in self.scenario.road.zones:
+            with self._zone_locks[zid]:
+                self.coordinators[zid].vacate(cav.id)
+        cav.rejoin(now_ns)
+        if cav.mode == "yield":
+            self.occupy(cav.zone.zone, cav)  # type: ignore[union-attr]
 
     def occupy(self, zone: str, cav: CavCore) -> None:
         """A yielding CAV's state as an occupant of its zone; flags the plans it breaks."""
@@ -240,4 +258,4 @@ class World:
             yield ZoneCar(cav.id, cav.path_id, s_local, cav.v, gap, v_lead, cav.params.length)
 
     def done(self) -> bool:
-        return all(c.mode in ("parked", "human") for c in self.cavs.values())
+        return all(c.mode in ("parked", "human", "failed") for c in self.cavs.values())

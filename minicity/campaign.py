@@ -24,6 +24,7 @@ import msgspec
 from mainframe.scenario import Scenario, load_scenario
 from minicity.errors import InputError
 from minicity.runner import RunFailedError, experiment
+from minicity.security import private_lab
 from minicity.shell import setup_logging
 from schemas.admin import FaultRule, GilbertElliott
 
@@ -155,11 +156,13 @@ def run(args: argparse.Namespace) -> int:
 def run_cell(scenario: Scenario, cell: Cell, names: list[str], args: argparse.Namespace,
              seeds: list[int], out: Path) -> dict[str, Any]:
     rules = cell_rules(cell, names, args.jitter_ms, args.seed)
-    faulty = msgspec.structs.replace(
-        scenario, spec=msgspec.structs.replace(scenario.spec,
-                                               faults=[*scenario.spec.faults, *rules]))
-    report = experiment(faulty, seeds, out / "cells" / cell.label, args.mode, args.variant,
-                        None, args.prefix, plots=False, keep_going=True)
+    faulty = msgspec.structs.replace(scenario, link_faults=[*scenario.link_faults, *rules])
+    cell_dir = out / "cells" / cell.label
+    credentials = None
+    if args.mode == "hil":  # as `minicity run` does: every process as itself, behind the ACL
+        credentials = private_lab(scenario, cell_dir / "logs" / "secure", args.prefix)
+    report = experiment(faulty, seeds, cell_dir, args.mode, args.variant, None, args.prefix,
+                        plots=False, keep_going=True, credentials=credentials)
     return {"delay_ms": cell.delay_ms, "jitter_ms": args.jitter_ms, "loss": cell.loss,
             "burst": cell.burst, "links": names, "seeds": seeds,
             "summary": report["summary"], "stopped": report.get("stopped", []),

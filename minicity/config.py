@@ -26,7 +26,7 @@ DEFAULT_ROUTER = "tcp/127.0.0.1:7447"  # where `minicity router` listens by defa
 _AT = re.compile(r"^(?P<reason>.*?)(?: - at `\$(?P<field>[^`]*)`)?$", re.S)
 
 
-def _field_of(error: msgspec.ValidationError) -> tuple[str, str]:
+def field_of(error: msgspec.ValidationError) -> tuple[str, str]:
     m = _AT.match(str(error))
     assert m is not None  # the pattern matches any string
     field = (m.group("field") or "").lstrip(".")
@@ -38,7 +38,7 @@ def convert(data: Any, into: type[T], source: str) -> T:
     try:
         return msgspec.convert(data, into, strict=False)
     except msgspec.ValidationError as exc:
-        field, reason = _field_of(exc)
+        field, reason = field_of(exc)
         raise InputError(source, field, reason) from None
 
 

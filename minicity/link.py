@@ -39,6 +39,11 @@ log = logging.getLogger("minicity.link")
 _DECODE_ERRORS = (msgspec.DecodeError, msgspec.ValidationError, UnicodeDecodeError)
 
 
+class RejectedError(ValueError):
+    """Raised by a subscription's callback for a message that decoded but is invalid all the
+    same (a check the schema cannot express): counted as a bad payload, not a handler error."""
+
+
 def zenoh_config(cfg: LinkConfig) -> zenoh.Config:
     """A Zenoh config from a LinkConfig: never multicast scouting (traffic stays where the
     endpoints say), gossip between peers so a mesh forms from one meeting point."""
@@ -202,6 +207,12 @@ class Subscription(Generic[T]):
             return
         try:
             self._callback(msg)
+        except RejectedError as exc:
+            st.bad_payload += 1
+            self._link.ratelog.warning(
+                f"bad:{self.expr}", "dropped bad payload on %s: %s", key, exc
+            )
+            return
         except Exception:
             st.handler_errors += 1
             log.exception("handler for %s failed", key)
@@ -462,10 +473,7 @@ class Link:
             try:
                 check_rule(rule)
             except ValueError as exc:
-                self.ratelog.warning(
-                    "badrules", "ignored fault rule set v%d: %s", ruleset.version, exc
-                )
-                return
+                raise RejectedError(f"fault rule set v{ruleset.version}: {exc}") from None
         if self.faults.update(ruleset):
             log.info(
                 "%s: fault rules v%d (%d rules)", self.node, ruleset.version, len(ruleset.rules)
@@ -480,7 +488,10 @@ class Link:
             default=None,
         )
         if newest is not None:
-            self._on_rules(newest)
+            try:
+                self._on_rules(newest)
+            except RejectedError as exc:
+                self.ratelog.warning("badrules", "ignored %s", exc)
 
     def _report(self, _query: LinkQuery) -> LinkReport:
         return LinkReport(

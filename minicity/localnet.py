@@ -14,7 +14,7 @@ from typing import Literal
 
 import msgspec
 
-from minicity.config import LinkConfig, link_env
+from minicity.config import LinkConfig, link_env, load_file
 from minicity.errors import LinkError
 from minicity.link import Link
 from minicity.supervisor import Child, ProcessGroup, minicity_argv
@@ -39,9 +39,15 @@ class LocalNet:
     """
 
     def __init__(self, log_dir: str | Path | None = None, prefix: str | None = None,
-                 mode: Literal["client", "peer"] = "client", join: str | None = None) -> None:
+                 mode: Literal["client", "peer"] = "client", join: str | None = None,
+                 endpoint: str | None = None,
+                 credentials: dict[str, Path] | None = None) -> None:
+        """`credentials` (user → link config file, from `minicity.security.write_lab` for
+        `endpoint`): the router runs with its access control, and every process started
+        with `env_for` authenticates as itself."""
         self.joined = join is not None
-        self.endpoint = join or f"tcp/127.0.0.1:{free_port()}"
+        self.endpoint = join or endpoint or f"tcp/127.0.0.1:{free_port()}"
+        self.credentials = credentials or {}
         self.prefix = prefix or f"t{uuid.uuid4().hex[:10]}"
         listen = [] if mode == "client" else ["tcp/127.0.0.1:0"]
         self.config = LinkConfig(mode=mode, connect=[self.endpoint], listen=listen,
@@ -53,14 +59,29 @@ class LocalNet:
     @property
     def client_config(self) -> LinkConfig:
         """For short-lived tools: a client of the router sees everyone at once."""
-        return msgspec.structs.replace(self.config, mode="client", listen=[])
+        return self.config_for("tool", "ops")
+
+    def config_for(self, kind: str, id_: str) -> LinkConfig:
+        """A client of the router, authenticated as `kind-id` on a secured network."""
+        cfg = msgspec.structs.replace(self.config, mode="client", listen=[])
+        path = self.credentials.get(f"{kind}-{id_}")
+        return cfg if path is None else msgspec.structs.replace(
+            cfg, zenoh=load_file(path, LinkConfig).zenoh)
+
+    def env_for(self, kind: str, id_: str) -> dict[str, str]:
+        """The environment that makes a child join as `kind-id` (its own credentials)."""
+        path = self.credentials.get(f"{kind}-{id_}")
+        return {} if path is None else {"MINICITY_LINK_CONFIG": str(path)}
 
     def __enter__(self) -> LocalNet:
         if self.joined:
             with Link(self.client_config, "cli", "localnet", follow_faults=False):
                 return self  # a client fails to open unless the router is there
-        self.router = self.spawn("router", "router", "--listen", self.endpoint,
-                                 expected_exit=False)
+        router = self.credentials.get("router-main")
+        where = ["--id", "main", "--link-config", str(router)] if router else []
+        self.router = self.spawn("router", "router", "--listen", self.endpoint, *where,
+                                 expected_exit=False, env={"MINICITY_CONNECT": ""})
+        router_id = "main" if router else f"router{self.router.pid}"
         deadline = time.monotonic() + 15.0
         while time.monotonic() < deadline:
             if self.router.returncode() is not None:
@@ -68,7 +89,7 @@ class LocalNet:
                 raise LinkError(f"router exited: {self.router.stderr_tail()}")
             try:
                 with Link(self.client_config, "cli", "localnet", follow_faults=False) as link:
-                    if ("router", f"router{self.router.pid}") in link.alive(timeout_s=0.5):
+                    if ("router", router_id) in link.alive(timeout_s=0.5):
                         return self
             except LinkError:
                 pass  # not listening yet
@@ -79,6 +100,8 @@ class LocalNet:
     def __exit__(self, *exc: object) -> None:
         self.group.__exit__(*exc)
 
-    def spawn(self, name: str, *args: str, expected_exit: bool = True) -> Child:
+    def spawn(self, name: str, *args: str, expected_exit: bool = True,
+              env: dict[str, str] | None = None) -> Child:
         """Start `minicity ARGS…` on this network."""
-        return self.group.spawn(name, minicity_argv(*args), expected_exit=expected_exit)
+        return self.group.spawn(name, minicity_argv(*args), env=env,
+                                expected_exit=expected_exit)

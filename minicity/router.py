@@ -26,10 +26,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     setup_logging()
     stop = stop_event()
-    if args.listen is None:
-        args.listen = [DEFAULT_ROUTER]
-    if args.connect is None:
-        args.connect = []
+    if not (args.link_config or os.environ.get("MINICITY_LINK_CONFIG")):
+        if args.listen is None:  # no file: listen where the lab's processes look first
+            args.listen = [DEFAULT_ROUTER]
+        if args.connect is None:
+            args.connect = []
     args.mode = "router"
     cfg = link_config(args)
     with Link(cfg, "router", args.id) as link:

@@ -29,6 +29,8 @@ from minicity.faults import rule_under
 from minicity.link import Link
 from minicity.localnet import LocalNet
 from minicity.mcaplog import McapLog
+from minicity.process_faults import ProcessFaultSchedule
+from minicity.security import private_lab
 from minicity.shell import setup_logging
 from minicity.sim import EPOCH_NS, Sim
 from minicity.supervisor import Child, ProcessGroup, minicity_argv
@@ -63,6 +65,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="hil: join the Zenoh router there (a lab's) instead of starting a "
                              "private one on loopback")
     parser.add_argument("--prefix", default="minicity", help="key prefix of the run")
+    parser.add_argument("--insecure", action="store_true",
+                        help="hil: no credentials and no access control (by default every "
+                             "process authenticates as itself and the router admits only "
+                             "what its role may publish; files in DIR/logs/secure)")
+    parser.add_argument("--credentials", metavar="DIR",
+                        help="hil with --connect: the lab's files from `minicity secure`")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -76,7 +84,8 @@ def run(args: argparse.Namespace) -> int:
     _raise_on_sigterm()
     try:
         report = experiment(scenario, seeds, out, args.mode, args.variant, args.connect,
-                            args.prefix, plots=not args.no_plots)
+                            args.prefix, plots=not args.no_plots,
+                            credentials=_credentials(args, scenario, out))
     except RunFailedError as exc:
         print(f"minicity run: {exc}", file=sys.stderr)
         return 1
@@ -89,10 +98,27 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _credentials(args: argparse.Namespace, scenario: Scenario,
+                 out: Path) -> tuple[str, dict[str, Path]] | None:
+    """(router endpoint, user → link config) for a secured hil run, or None."""
+    if args.credentials:
+        if not args.connect:
+            raise InputError("--credentials", "", "needs --connect (the lab's router)")
+        files = {p.stem: p for p in Path(args.credentials).glob("*.yaml")}
+        if "runner-main" not in files:
+            raise InputError(args.credentials, "", "no runner-main.yaml: not a directory "
+                             "written by `minicity secure`")
+        return args.connect, files
+    if args.insecure or args.mode == "sim" or args.connect:
+        return None  # a lab's router (--connect) has its own: --credentials DIR
+    return private_lab(scenario, out / "logs" / "secure", args.prefix)
+
+
 def experiment(scenario: Scenario, seeds: list[int], out: Path, mode: str,
                variant: str | None = None, connect: str | None = None,
                prefix: str = "minicity", plots: bool = True,
-               keep_going: bool = False) -> dict[str, Any]:
+               keep_going: bool = False,
+               credentials: tuple[str, dict[str, Path]] | None = None) -> dict[str, Any]:
     """Run `scenario` once per seed into `out` (run.mcap, results.json, plots) and return the
     report. A run stopped by the safety monitor raises RunFailedError, unless `keep_going`:
     then it is scored from its log like any other and named in the report's `stopped` list
@@ -104,7 +130,7 @@ def experiment(scenario: Scenario, seeds: list[int], out: Path, mode: str,
         windows = _run_sim(scenario, seeds, mcap, prefix)
     else:
         windows = _run_hil(scenario, seeds, out, mcap, variant, connect, prefix,
-                           stopped if keep_going else None)
+                           stopped if keep_going else None, credentials)
     results = [compute(scenario, read_log(mcap, prefix, a, b), mode, seed)
                for seed, (a, b) in zip(seeds, windows, strict=True)]
     report = _aggregate(results)
@@ -128,6 +154,9 @@ def _run_sim(scenario: Scenario, seeds: list[int], mcap: Path,
              prefix: str) -> list[tuple[int, int]]:
     if scenario.spec.drones:
         raise InputError(scenario.source, "drones", "--mode sim does not step drones: run hil")
+    if scenario.process_faults:
+        raise InputError(scenario.source, "faults", "--mode sim has no processes to fault: "
+                         "run hil")
     if any(v.human for v in scenario.spec.vehicles):
         raise InputError(scenario.source, "vehicles", "--mode sim does not seat the scripted "
                          "human drivers (they drive through a station): run hil")
@@ -147,7 +176,8 @@ def _run_sim(scenario: Scenario, seeds: list[int], mcap: Path,
 # --- hil --------------------------------------------------------------------------------------
 def _run_hil(scenario: Scenario, seeds: list[int], out: Path, mcap: Path,
              variant: str | None, connect: str | None, prefix: str,
-             stopped: list[str] | None = None) -> list[tuple[int, int]]:
+             stopped: list[str] | None = None,
+             credentials: tuple[str, dict[str, Path]] | None = None) -> list[tuple[int, int]]:
     """Every run in turn; a run the safety monitor stops raises, or with `stopped` given is
     noted there (its reason) and the next run goes on."""
     for v in scenario.spec.vehicles:  # a physical car's bus must be there: fail fast
@@ -155,9 +185,13 @@ def _run_hil(scenario: Scenario, seeds: list[int], out: Path, mcap: Path,
             open_car_bus(v.id, v.can_interface, v.can_channel).shutdown()
     windows = []
     logs = out / "logs"
-    with LocalNet(logs, prefix=prefix, join=connect) as net:
-        recorder = net.spawn("recorder", "record", str(mcap), "--id", "rec", expected_exit=False)
-        with Link(net.client_config, "runner", "main", follow_faults=False) as link:
+    endpoint, files = credentials or (None, None)
+    with LocalNet(logs, prefix=prefix, join=connect, endpoint=endpoint,
+                  credentials=files) as net:
+        recorder = net.spawn("recorder", "record", str(mcap), "--id", "rec", expected_exit=False,
+                             env=net.env_for("recorder", "rec"))
+        with Link(net.config_for("runner", "main"), "runner", "main",
+                  follow_faults=False) as link:
             _wait_alive(link, {("recorder", "rec")}, [recorder], 20)
             for k, seed in enumerate(seeds):
                 t_from = time.time_ns()
@@ -184,19 +218,22 @@ def _hil_run(net: LocalNet, link: Link, scenario: Scenario, k: int, seed: int, l
     t_from = time.time_ns()
     with ProcessGroup(logs / f"run{k}", env=net.env) as group:
         want = {("mocap", "mocap"), ("mainframe", "main")}
-        children = [group.spawn("mocap", minicity_argv("mocap", str(mocap_cfg), "--id", "mocap"))]
+        children = [group.spawn("mocap", minicity_argv("mocap", str(mocap_cfg), "--id", "mocap"),
+                                env=net.env_for("mocap", "mocap"))]
         for i, v in enumerate(spec.vehicles):
             cav = world.cavs[v.id]
             if not v.physical:
                 children.append(group.spawn(f"emulator{v.id}", minicity_argv(
                     "emulator", "--car", v.id, "--map", scenario.road.source, "--path", v.path,
-                    "--s", f"{cav.stage_s:.6f}", "--seed", str(seed * 1000 + i))))
+                    "--s", f"{cav.stage_s:.6f}", "--seed", str(seed * 1000 + i)),
+                    env=net.env_for("emulator", v.id)))
                 want.add(("emulator", v.id))
             bus = ["--can-interface", v.can_interface, "--can-channel", v.can_channel] \
                 if v.physical and v.can_interface and v.can_channel else []
             seat = ["--station", f"st{v.id}"] if v.human else []
             children.append(group.spawn(f"agent{v.id}", minicity_argv(
-                "agent", "--car", v.id, "--map", scenario.road.source, *bus, *seat)))
+                "agent", "--car", v.id, "--map", scenario.road.source, *bus, *seat),
+                env=net.env_for("agent", v.id)))
             want.add(("agent", v.id))
             if v.human:  # the scripted human at its station, pulling away at its start time
                 children.append(group.spawn(f"station{v.id}", minicity_argv(
@@ -204,18 +241,19 @@ def _hil_run(net: LocalNet, link: Link, scenario: Scenario, k: int, seed: int, l
                     scenario.road.source, "--input", "script", "--headless", "--path", v.path,
                     "--seed", str(seed * 1000 + i), "--scenario", scenario.name,
                     "--start-s", f"{(cav.start_ns - world.epoch_ns) / NS:.3f}",
-                    "--session-out", str(logs / f"session-run{k}-car{v.id}.mcap"))))
+                    "--session-out", str(logs / f"session-run{k}-car{v.id}.mcap")),
+                    env=net.env_for("station", f"st{v.id}")))
                 want.add(("station", f"st{v.id}"))
         for i, d in enumerate(spec.drones):
             children.append(group.spawn(f"drone{d.id}", minicity_argv(
                 "drone-emulator", "--drone", d.id, "--x", str(d.x), "--y", str(d.y),
-                "--seed", str(seed * 1000 + 500 + i))))
+                "--seed", str(seed * 1000 + 500 + i)), env=net.env_for("emulator", f"drone{d.id}")))
             children.append(group.spawn(f"aerial{d.id}", minicity_argv(
-                "aerial-agent", "--drone", d.id)))
+                "aerial-agent", "--drone", d.id), env=net.env_for("aerial", d.id)))
             want |= {("emulator", f"drone{d.id}"), ("aerial", d.id)}
         mf_args = ["--truth"] + (["--variant", variant] if variant else [])
         children.append(group.spawn("mainframe", minicity_argv(
-            "mainframe", scenario.source, *mf_args)))
+            "mainframe", scenario.source, *mf_args), env=net.env_for("mainframe", "main")))
         _wait_alive(link, want, children, 60)
         epoch = time.time_ns() + int((LEAD_S - world.first_start_s) * NS)
         control = link.publisher(RUN_CONTROL)
@@ -223,18 +261,24 @@ def _hil_run(net: LocalNet, link: Link, scenario: Scenario, k: int, seed: int, l
         status: list[MainframeStatus] = []
         link.subscribe(MAINFRAME_STATUS, status.append)
         control.wait_matched(5)
-        if spec.faults:  # the scenario's fault rules, in every process, from the run's epoch
+        if scenario.link_faults:  # its fault rules, in every process, from the run's epoch
             rules = link.publisher(FAULT_RULES)
             rules.wait_matched(5)
             rules.put(FaultRuleSet(rules.header(), version=epoch // 1_000_000, epoch_ns=epoch,
-                                   rules=[rule_under(r, link.keys.prefix) for r in spec.faults]))
+                                   rules=[rule_under(r, link.keys.prefix)
+                                          for r in scenario.link_faults]))
         control.put(RunControl(control.header(), "start", k, seed, epoch))
+        schedule = ProcessFaultSchedule(
+            scenario.process_faults, epoch, group, children,
+            lambda what: control.put(RunControl(control.header(), "fault", k, seed, epoch,
+                                                reason=what)))
         try:
-            _progress(scenario, epoch, status, children, k, total)
+            _progress(scenario, epoch, status, children, k, total, schedule)
         except RunFailedError:
             estop.put(EStop(estop.header(), True, "runner: run failed"))
             raise
         finally:
+            schedule.resume_all()
             control.put(RunControl(control.header(), "stop", k, seed, epoch))
     return t_from, time.time_ns()
 
@@ -278,23 +322,27 @@ def _wait_alive(link: Link, want: set[tuple[str, str]], children: list[Child],
         time.sleep(0.1)
 
 
-def _check_children(children: list[Child]) -> None:
+def _check_children(children: list[Child],
+                    schedule: ProcessFaultSchedule | None = None) -> None:
     for c in children:
         rc = c.returncode()
-        if rc is not None:
+        if rc is not None and not (schedule and schedule.expected(c)):
             raise RunFailedError(f"{c.name} exited with code {rc}:\n{c.stderr_tail()}")
 
 
 def _progress(scenario: Scenario, epoch: int, status: list[MainframeStatus],
-              children: list[Child], k: int, total: int) -> None:
-    """Until every CAV is done (or the duration is up): a progress line from the mainframe."""
+              children: list[Child], k: int, total: int,
+              schedule: ProcessFaultSchedule) -> None:
+    """Until every CAV is done (or the duration is up, or the mainframe was killed): a
+    progress line from the mainframe; the scenario's process faults on their schedule."""
     deadline = epoch + int(scenario.spec.duration_s * NS)
     tty = sys.stderr.isatty()
     last_line = 0.0
     done_since: float | None = None
     n = sum(not v.human for v in scenario.spec.vehicles)
-    while time.time_ns() < deadline:
-        _check_children(children)
+    while time.time_ns() < min(deadline, schedule.end_ns or deadline):
+        schedule.step(time.time_ns())
+        _check_children(children, schedule)
         st = status[-1] if status else None
         if st is not None and st.stopped:
             raise RunFailedError(f"run {k} stopped by the safety monitor: {st.reason}",

@@ -82,7 +82,7 @@ class Sim:
         self.log = log
         self._seq = 0
         self._logged: dict[str, int] = {}
-        self._rules = [rule_under(r, self.keys.prefix) for r in scenario.spec.faults]
+        self._rules = [rule_under(r, self.keys.prefix) for r in scenario.link_faults]
         self._engines: dict[str, FaultEngine] = {}
         self._channels: dict[tuple[str, str], FaultChannel] = {}
         self._due: list[tuple[int, int, Callable[..., None], tuple[object, ...]]] = []

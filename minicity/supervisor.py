@@ -41,6 +41,7 @@ class Child:
     stdout_path: Path
     stderr_path: Path
     expected_exit: bool = False
+    env: dict[str, str] | None = None  # its own variables on top of the group's
 
     @property
     def pid(self) -> int:
@@ -112,7 +113,7 @@ class ProcessGroup:
                 env={**self.env, **(env or {})},
                 preexec_fn=_die_with_parent,
             )
-        child = Child(name, list(argv), popen, out, err, expected_exit)
+        child = Child(name, list(argv), popen, out, err, expected_exit, env)
         self.children.append(child)
         return child
 

@@ -88,7 +88,7 @@ class LinkReport(msgspec.Struct):
     node: str
     pid: int
     rules_version: int
-    rules_installed_ns: int  # when this process installed that version (0: never)
+    rules_installed_ns: TimeNs  # when this process installed that version (0: never)
     rules: FaultRuleSet | None
     counters: list[RuleCounters]
     subscriptions: list[SubscriptionStats]

@@ -107,7 +107,8 @@ def servo_frame(name: str, **signals: float) -> can.Message:
 
 def decode(msg: can.Message) -> Frame:
     """Decode one of our frames; FrameError for anything else (unknown id, bad length or
-    checksum), so a garbage frame is a counted rejection, never an exception elsewhere."""
+    checksum, a signal outside its DBC range), so a garbage frame is a counted rejection,
+    never an exception elsewhere."""
     vesc, std = _tables()
     if msg.is_error_frame or msg.is_remote_frame:
         raise FrameError("error or remote frame")
@@ -130,4 +131,10 @@ def decode(msg: can.Message) -> Frame:
         raise FrameError(f"{m.name}: {exc}") from None
     if node is None and signals.get("Checksum") != _servo_checksum(data):
         raise FrameError(f"{m.name}: bad checksum")
+    for sig in m.signals:  # the raw field may hold more than the DBC allows (half an LSB slack)
+        value, slack = signals[sig.name], abs(sig.scale) / 2
+        if (sig.minimum is not None and value < sig.minimum - slack) or (
+                sig.maximum is not None and value > sig.maximum + slack):
+            raise FrameError(f"{m.name}.{sig.name} = {value} is outside "
+                             f"[{sig.minimum}, {sig.maximum}]")
     return Frame(m.name, node, {k: float(v) for k, v in signals.items()})

@@ -15,10 +15,12 @@ import msgspec
 Real = Annotated[float, msgspec.Meta(ge=-1e12, le=1e12)]
 # A non-negative finite real (lengths, speeds as magnitudes, rates).
 NonNeg = Annotated[float, msgspec.Meta(ge=0.0, le=1e12)]
-# Unix time in integer nanoseconds.
-TimeNs = Annotated[int, msgspec.Meta(ge=0)]
-# An identifier usable as one key-expression chunk (no '/', wildcards or spaces).
-Ident = Annotated[str, msgspec.Meta(pattern=r"^[A-Za-z0-9_.\-]{1,64}$")]
+# Unix time in integer nanoseconds; at most int64 (year 2262): JSON integers have no limit, and
+# consumers turn times into float seconds, which overflows (OverflowError) beyond about 1e308.
+TimeNs = Annotated[int, msgspec.Meta(ge=0, le=2**63 - 1)]
+# An identifier usable as one key-expression chunk (no '/', wildcards or spaces). `(?!\n)`: in
+# Python's `re` (which msgspec uses) `$` alone also matches before a trailing newline.
+Ident = Annotated[str, msgspec.Meta(pattern=r"^[A-Za-z0-9_.\-]{1,64}(?!\n)$")]
 
 
 class Header(msgspec.Struct, frozen=True):

@@ -24,7 +24,7 @@ _PARAM = re.compile(r"\{(\w+)\}")
 
 def check_chunk(value: str, what: str) -> str:
     """A value that fills one key chunk: no '/', wildcards, spaces or Zenoh's reserved marks."""
-    if not _CHUNK.match(value):
+    if not _CHUNK.fullmatch(value):  # not `match`: its `$` also matches before a final '\n'
         raise ValueError(f"{what} {value!r} is not a valid key chunk (letters, digits, _ . -)")
     return value
 

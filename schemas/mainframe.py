@@ -26,8 +26,8 @@ class PlanAnswerMsg(msgspec.Struct):
     vehicle: str
     path: str
     feasible: bool
-    t0_ns: int
-    tf_ns: int
+    t0_ns: TimeNs
+    tf_ns: TimeNs
     a: float
     b: float
     c: float
@@ -41,7 +41,7 @@ class ZoneEvent(msgspec.Struct):
     """What the results are made of: a plan (or none), a zone entry or exit, a CAV done."""
 
     header: Header
-    kind: Literal["plan", "no_plan", "entry", "exit", "done"]
+    kind: Literal["plan", "no_plan", "entry", "exit", "done", "failed", "rejoined"]
     vehicle: str
     zone: str
     path: str
@@ -69,7 +69,7 @@ class RunControl(msgspec.Struct):
     """The runner starts or stops a run; the mainframe acts on it."""
 
     header: Header
-    command: Literal["start", "stop"]
+    command: Literal["start", "stop", "fault"]  # fault: the runner injected `reason`
     run: int
     seed: int
     epoch_ns: TimeNs  # the run's t = 0

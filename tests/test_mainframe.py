@@ -29,15 +29,18 @@ def test_each_zone_plans_with_its_own_geometry(link_env):
         v0 = 0.3
         for zone in ("roundabout", "intersection", "merge"):
             t0 = epoch + 100 * NS
-            answer = link.request_one(PLAN, PlanQueryMsg(f"x{zone}", "E", t0, v0), zone=zone,
+            answer = link.request_one(PLAN, PlanQueryMsg("1", "E", t0, v0), zone=zone,
                                       timeout_s=5)
             assert answer.feasible, answer.reason
             length = sc.road.zones[zone].paths["E"].length
             lower = feasible_set(length, v0, sc.limits).intervals[0][0]
             assert (answer.tf_ns - answer.t0_ns) / NS == pytest.approx(lower, abs=1e-6), zone
-        refused = link.request_one(PLAN, PlanQueryMsg("y", "IS", epoch, v0), zone="merge",
+        refused = link.request_one(PLAN, PlanQueryMsg("7", "IS", epoch, v0), zone="merge",
                                    timeout_s=5)
         assert not refused.feasible and "does not pass through zone merge" in refused.reason
+        stranger = link.request_one(PLAN, PlanQueryMsg("99", "E", epoch, v0), zone="merge",
+                                    timeout_s=5)  # would hold path E for every later car
+        assert not stranger.feasible and "no vehicle 99 on path E" in stranger.reason
         expr = link.keys.expr(PLAN, zone="merge")
         bad = list(link.session.get(expr, payload=b"{nonsense", timeout=5.0))
         assert bad and bad[0].err is not None

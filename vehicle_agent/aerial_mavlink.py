@@ -3,8 +3,9 @@
 No sockets (the shell has them), so lockstep tests can join an agent and an emulated vehicle
 message by message. Only the autopilot of `target_system` (component `target_component`) is
 listened to; what other ground stations, companions or gimbals on the same link send is
-counted (`foreign`) and left out. Positions cross the world ↔ NED boundary here and nowhere else
-on the agent's side (`drone_frames`).
+counted (`foreign`) and left out, and so is telemetry with values no drone can have (NaN,
+infinities, beyond `MAX_ABS`: `invalid`), which would poison the status. Positions cross the
+world ↔ NED boundary here and nowhere else on the agent's side (`drone_frames`).
 
 Setpoints go out as SET_POSITION_TARGET_LOCAL_NED in MAV_FRAME_LOCAL_NED with the type mask
 3576 (position only: velocity, acceleration, yaw and yaw rate ignored), with the yaw bit
@@ -27,6 +28,7 @@ USE_VELOCITY = 0b111000  # clear these to use vx vy vz
 USE_YAW = mav.POSITION_TARGET_TYPEMASK_YAW_IGNORE  # clear this to use yaw
 NS = 1_000_000_000
 UNKNOWN_COVARIANCE = (math.nan,) + (0.0,) * 20  # MAVLink: covariance[0] NaN = unknown
+MAX_ABS = 1e6  # [m, m/s, rad] telemetry beyond this (or not finite) is dropped as invalid
 
 
 def type_mask(sp: SendSetpoint) -> int:
@@ -46,7 +48,7 @@ class AgentMavlink:
         self.target_component = target_component
         self.vision_period_ns = int(NS / vision_hz) if vision_hz > 0 else 0
         self.boot_ns = 0
-        self.counters: dict[str, int] = {"rx": 0, "foreign": 0, "vision": 0}
+        self.counters: dict[str, int] = {"rx": 0, "foreign": 0, "invalid": 0, "vision": 0}
         self._last_vision_ns = 0
 
     def receive(self, msg: mav.MAVLink_message, now_ns: int) -> None:
@@ -64,9 +66,11 @@ class AgentMavlink:
                 return
             core.on_heartbeat(msg.custom_mode, msg.base_mode, msg.system_status, now_ns)
         elif kind == "LOCAL_POSITION_NED":
-            core.on_local_position(msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz, now_ns)
+            if self._valid(msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz):
+                core.on_local_position(msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz, now_ns)
         elif kind == "ATTITUDE":
-            core.on_attitude(msg.yaw, now_ns)
+            if self._valid(msg.yaw):
+                core.on_attitude(msg.yaw, now_ns)
         elif kind == "EXTENDED_SYS_STATE":
             core.on_extended_state(msg.landed_state)
         elif kind == "SYS_STATUS":
@@ -76,6 +80,12 @@ class AgentMavlink:
             core.on_text(text.rstrip("\x00"), now_ns)
         elif kind == "COMMAND_ACK":
             core.on_ack(msg.command, msg.result, now_ns)
+
+    def _valid(self, *values: float) -> bool:
+        if all(math.isfinite(v) and abs(v) <= MAX_ABS for v in values):
+            return True
+        self.counters["invalid"] += 1
+        return False
 
     def messages(self, actions: list[Action], now_ns: int) -> list[mav.MAVLink_message]:
         """The MAVLink messages that carry out the core's actions."""

@@ -93,9 +93,13 @@ class AgentShell:
                 self.link.ratelog.warning("manual", "refused manual command from station %s",
                                           cmd.station)
 
+    def on_mainframe(self, _kind: str, _id: str, alive: bool) -> None:
+        with self.lock:
+            self.core.on_mainframe(alive)
+
     def on_estop(self, msg: EStop) -> None:
         with self.lock:
-            self.core.on_estop(msg.engaged, msg.reason)
+            self.core.on_estop(msg.engaged, msg.reason, msg.header.stamp_ns)
             if msg.engaged:  # brake now, not at the next control period
                 self._send(self.core.step(time.time_ns()))
 
@@ -192,6 +196,7 @@ def run(args: argparse.Namespace) -> int:
             link.subscribe(REFERENCE, shell.on_reference, car=args.car)
             link.subscribe(MANUAL, shell.on_manual, car=args.car)
             link.subscribe(ESTOP, shell.on_estop)
+            link.watch_alive(shell.on_mainframe, kind="mainframe")
             link.ready()
             log.info("agent %s: %s on %s, map %s, %.0f Hz", args.car, link.node,
                      bus.channel_info, road.name, args.rate)

@@ -3,7 +3,8 @@ feeds it what arrives (poses, references, manual commands, e-stop, CAN status) w
 receive times and asks `step(now)` for a drive command.
 
 Watchdogs, checked every step (times in Unix ns, wall clock):
-- pose older than `pose_timeout` (from its capture time) → brake to a stop;
+- pose older than `pose_timeout` (from its capture time) → brake to a stop; a pose captured
+  more than `pose_timeout` in the future is dropped (and counted in `rejected`);
 - reference past its `valid_until` → stop along the path;
 - no motor-controller status for `can_timeout` → fault, brake;
 - e-stop engaged → brake at once (latched until released);
@@ -89,10 +90,13 @@ class AgentCore:
     mode: Mode = "idle"
     faults: list[str] = field(default_factory=list)
     track: Tracking = field(default_factory=Tracking)
-    rejected: int = 0  # inputs refused (wrong car, unknown path, foreign station)
+    rejected: int = 0  # inputs refused (wrong car, unknown path, foreign station, future pose)
+    mainframe_seen: bool = False
+    mainframe_lost: bool = False
     _proj: Projection | None = None
     _stop_speed: float | None = None  # [m/s] ramp of a controlled stop
     _last_step_ns: int = 0
+    _estop_stamp_ns: int = 0
 
     # --- inputs ---------------------------------------------------------------------
     def on_pose(self, pose: MocapPose) -> None:
@@ -100,7 +104,12 @@ class AgentCore:
             self.pose = pose
 
     def on_reference(self, ref: Reference) -> None:
-        if ref.path not in self.map.paths:
+        """Take a reference, unless it is for an unknown path or older than the one in hand
+        from the same sender (replayed, or overtaken on the link): those are counted."""
+        cur = self.reference
+        if ref.path not in self.map.paths or (
+                cur is not None and cur.header.source == ref.header.source
+                and ref.header.stamp_ns < cur.header.stamp_ns):
             self.rejected += 1
             return
         if self.track.path and ref.path != self.track.path:
@@ -121,7 +130,22 @@ class AgentCore:
             self.reference = None  # automation resumes with a fresh reference only
         return True
 
-    def on_estop(self, engaged: bool, reason: str) -> None:
+    def on_mainframe(self, alive: bool) -> None:
+        """The mainframe's liveliness token came or went (killed: at once; hung: after its
+        lease). Once seen and then gone, automation brakes to a stop: the references in hand
+        were planned by a coordinator that no longer answers for them."""
+        if alive:
+            self.mainframe_seen, self.mainframe_lost = True, False
+        elif self.mainframe_seen:
+            self.mainframe_lost = True
+
+    def on_estop(self, engaged: bool, reason: str, stamp_ns: int = 0) -> None:
+        """Engage or release; a message created before the last one applied (from anyone) is
+        stale — an old release must never undo a newer e-stop — and is counted."""
+        if stamp_ns and stamp_ns < self._estop_stamp_ns:
+            self.rejected += 1
+            return
+        self._estop_stamp_ns = max(self._estop_stamp_ns, stamp_ns)
         self.estop, self.estop_reason = engaged, reason
 
     def on_status(self, erpm: float, now_ns: int) -> None:
@@ -134,6 +158,12 @@ class AgentCore:
         dt = min(0.1, (now_ns - self._last_step_ns) / 1e9) if self._last_step_ns else 0.02
         self._last_step_ns = now_ns
         faults: list[str] = []
+        if self.pose is not None and self.pose.capture_ns - now_ns > p.pose_timeout_ns:
+            # Captured further in the future than a pose may be old: a forged stamp or a broken
+            # clock. Kept, it would never turn stale and would shadow every real pose after it.
+            self.pose = None
+            self.rejected += 1
+            faults.append("pose_future")
         self.track.v = self.wheel_speed
         pose_ok = self.pose is not None and now_ns - self.pose.capture_ns <= p.pose_timeout_ns
         if self.pose is not None and not pose_ok:
@@ -151,6 +181,10 @@ class AgentCore:
             return self._brake(p.brake_current, steer)
         if self.manual_mode:
             return self._manual(now_ns)
+        if self.mainframe_lost:
+            faults.append("mainframe_lost")
+            self.mode = "stopping" if self.reference is not None else "idle"
+            return self._brake(p.brake_current, steer)
         if not pose_ok:
             self.mode = "stopping" if self.reference is not None else "idle"
             return self._brake(p.brake_current, 0.0)

@@ -1,0 +1,100 @@
+"""`minicity secure SCENARIO --out DIR [--endpoint E]`: credentials and access control for a lab.
+
+Writes, for every process a run of the scenario has (router, mainframe, recorder, mocap
+bridge, runner, operator tools; per car its agent, emulator and driver station; per drone
+its emulator and aerial agent):
+- `DIR/credentials.txt` — the router's user:password dictionary (mode 0600);
+- `DIR/router.yaml` — the router's link config: the dictionary and the ACL (schemas/access.py);
+- `DIR/<kind>-<id>.yaml` — each process's link config: a client of the router at the endpoint,
+  with its own user and password. Start a process with `--link-config DIR/<kind>-<id>.yaml`.
+A process with a wrong password is refused at connection; a publication its role does not
+allow is dropped at the router and never reaches a subscriber.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import secrets
+from pathlib import Path
+
+import msgspec
+import yaml
+
+from mainframe.scenario import Scenario, load_scenario
+from minicity.config import DEFAULT_ROUTER, LinkConfig
+from schemas.access import Principal, access_control
+from schemas.keys import Keys
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("scenario", help="scenario name or file: which cars, drones, stations")
+    parser.add_argument("--out", required=True, help="directory for credentials and configs")
+    parser.add_argument("--endpoint", default=DEFAULT_ROUTER,
+                        help=f"the router's endpoint (default {DEFAULT_ROUTER})")
+    parser.add_argument("--prefix", default="minicity", help="key prefix of the lab")
+
+
+def principals(scenario: Scenario) -> list[Principal]:
+    """Every process a run of `scenario` has, as it names itself on the link."""
+    out = [Principal("router", "main"), Principal("mainframe", "main"),
+           Principal("recorder", "rec"), Principal("mocap", "mocap"),
+           Principal("runner", "main"), Principal("tool", "ops")]
+    for v in scenario.spec.vehicles:
+        out += [Principal("agent", v.id), Principal("station", f"st{v.id}")]
+        if not v.physical:
+            out.append(Principal("emulator", v.id))
+    for d in scenario.spec.drones:
+        out += [Principal("emulator", f"drone{d.id}"), Principal("aerial", d.id)]
+    return out
+
+
+def write_lab(scenario: Scenario, out: Path, endpoint: str, prefix: str) -> dict[str, Path]:
+    """Generate every file; returns user → its link config file (the router's too)."""
+    out.mkdir(parents=True, exist_ok=True)
+    people = principals(scenario)
+    passwords = {p.user: secrets.token_urlsafe(18) for p in people}
+    credentials = out / "credentials.txt"
+    _private(credentials, "".join(f"{u}:{pw}\n" for u, pw in passwords.items()))
+    files: dict[str, Path] = {}
+    for p in people:
+        auth = {"transport/auth/usrpwd/user": p.user,
+                "transport/auth/usrpwd/password": passwords[p.user]}
+        if p.kind == "router":
+            cfg = LinkConfig(mode="router", connect=[], listen=[endpoint], prefix=prefix,
+                             zenoh={**auth,
+                                    "transport/auth/usrpwd/dictionary_file":
+                                        str(credentials.resolve()),
+                                    "access_control": access_control(Keys(prefix), people)})
+        else:  # a client: everything it sends passes the router's access control
+            cfg = LinkConfig(mode="client", connect=[endpoint], listen=[], prefix=prefix,
+                             gossip=False, zenoh=auth)
+        path = out / f"{p.user}.yaml"
+        _private(path, yaml.safe_dump(msgspec.to_builtins(cfg), sort_keys=False))
+        files[p.user] = path
+    return files
+
+
+def private_lab(scenario: Scenario, out: Path, prefix: str) -> tuple[str, dict[str, Path]]:
+    """A lab on a private loopback router: (its endpoint, user → link config)."""
+    from minicity.localnet import free_port
+
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    return endpoint, write_lab(scenario, out, endpoint, prefix)
+
+
+def _private(path: Path, text: str) -> None:
+    """Write a file only its owner can read (it holds secrets)."""
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    with os.fdopen(fd, "w", encoding="utf-8") as f:
+        f.write(text)
+    os.chmod(path, 0o600)
+
+
+def run(args: argparse.Namespace) -> int:
+    scenario = load_scenario(args.scenario)
+    files = write_lab(scenario, Path(args.out), args.endpoint, args.prefix)
+    print(f"wrote {Path(args.out) / 'credentials.txt'} and {len(files)} link configs "
+          f"(router: {files['router-main']}); start each process with --link-config "
+          f"{Path(args.out)}/<kind>-<id>.yaml")
+    return 0

@@ -1,0 +1,106 @@
+"""Who may publish what: the lab's access-control policy, as Zenoh ACL rules.
+
+Every process authenticates to the router with its own user name (`<kind>-<id>`, e.g.
+`station-st7`, `agent-7`), and the router admits from each only the publications of its role:
+a driver station its own car's manual commands, its own status and e-stops; an agent its own
+car's status; the mainframe references, e-stops and its own topics; and so on. Everything else
+a process does on the link (subscribe, query, reply, liveliness) is open to every
+authenticated user; what the router forwards is not filtered again. Key expressions are built
+here, through the key registry, like every other key.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from schemas.keys import (
+    BENCH,
+    DRONE_COMMAND,
+    DRONE_RESULT,
+    DRONE_STATUS,
+    ESTOP,
+    FAULT_RULES,
+    MAINFRAME_STATUS,
+    MANUAL,
+    MOCAP,
+    MOCAP_HEALTH,
+    REFERENCE,
+    RUN_CONTROL,
+    STATION_STATUS,
+    STATUS,
+    TRUTH,
+    VIZ_POSE,
+    VIZ_SCENE,
+    VIZ_TF,
+    ZONE_EVENT,
+    Keys,
+    Topic,
+)
+
+# Everything but publishing: open to every authenticated process.
+INFRA_MESSAGES = ["declare_subscriber", "declare_queryable", "query", "reply", "liveliness_token",
+                  "declare_liveliness_subscriber", "liveliness_query"]
+
+
+@dataclass(frozen=True, slots=True)
+class Principal:
+    """One process of the lab: its kind and id on the link (`kind/id`), e.g. agent/7."""
+
+    kind: str
+    id: str
+
+    @property
+    def user(self) -> str:
+        return f"{self.kind}-{self.id}"
+
+
+def may_publish(p: Principal) -> list[tuple[Topic[Any], dict[str, str]]]:
+    """The topics (with their parameters; one left out matches any) a process may put."""
+    match p.kind:
+        case "mainframe":
+            return [(REFERENCE, {}), (ESTOP, {}), (ZONE_EVENT, {}),
+                    (MAINFRAME_STATUS, {}), (DRONE_COMMAND, {})]
+        case "agent":
+            return [(STATUS, {"car": p.id})]
+        case "station":  # station ids are st<car>: it drives that car only
+            return [(MANUAL, {"car": p.id.removeprefix("st")}),
+                    (STATION_STATUS, {"station": p.id}), (ESTOP, {})]
+        case "emulator":  # a car's (id 7 → body car7) or a drone's (id drone3)
+            body = p.id if p.id.startswith("drone") else f"car{p.id}"
+            return [(TRUTH, {"body": body})]
+        case "aerial":
+            return [(DRONE_STATUS, {"drone": p.id}), (DRONE_RESULT, {"drone": p.id})]
+        case "mocap":
+            return [(MOCAP, {}), (MOCAP_HEALTH, {"bridge": p.id}),
+                    (VIZ_POSE, {}), (VIZ_TF, {}),
+                    (VIZ_SCENE, {})]
+        case "runner":
+            return [(RUN_CONTROL, {}), (FAULT_RULES, {}), (ESTOP, {})]
+        case "tool":  # the operator's command-line tools: faults, probes
+            return [(FAULT_RULES, {}), (BENCH, {}), (ESTOP, {})]
+        case _:  # router, recorder: they publish nothing
+            return []
+
+
+def access_control(keys: Keys, principals: list[Principal]) -> dict[str, Any]:
+    """The router's `access_control` block: default deny; infra for all; puts by role."""
+    everyone = [p.user for p in principals]
+    rules: list[dict[str, Any]] = [
+        {"id": "forward", "permission": "allow", "flows": ["egress"],
+         "messages": [*INFRA_MESSAGES, "put", "delete"], "key_exprs": ["**"]},
+        {"id": "infra", "permission": "allow", "flows": ["ingress"],
+         "messages": INFRA_MESSAGES, "key_exprs": ["**"]},
+    ]
+    subjects: list[dict[str, Any]] = [{"id": "everyone", "usernames": everyone}]
+    policies: list[dict[str, Any]] = [{"rules": ["forward", "infra"], "subjects": ["everyone"]}]
+    for p in principals:
+        exprs = sorted({keys.expr(t, **params) for t, params in may_publish(p)})
+        if not exprs:
+            continue
+        rules.append({"id": f"put:{p.user}", "permission": "allow", "flows": ["ingress"],
+                      "messages": ["put"], "key_exprs": exprs})
+        subjects.append({"id": p.user, "usernames": [p.user]})
+        policies.append({"rules": [f"put:{p.user}"], "subjects": [p.user]})
+    return {"enabled": True, "default_permission": "deny", "rules": rules,
+            "subjects": subjects, "policies": policies}
