@@ -24,6 +24,7 @@ that an update of an uncontrolled car breaks (`broken`) is asked for again befor
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -37,6 +38,8 @@ NS = 1_000_000_000
 Mode = Literal["staged", "release", "cruise", "zone", "baseline", "fallback", "yield", "parked",
                "human", "failed"]
 PLAN_DEVIATION_M = 0.15  # [m] a car this far behind or ahead of its zone plan has lost it
+STOP_GAP_M = 0.1  # [m] a stop point keeps this far behind the car ahead
+GUARD_DECEL = 0.4  # [m/s²] the agent's controlled stop: what a car can count on to stop
 REJOIN_FALLBACK_M = 1.0  # [m] a car handed back this close before a zone starts from rest
 
 
@@ -135,7 +138,7 @@ class CavParams:
     vmin: float = 0.15
     vmax: float = 0.5
     baseline_range: float = 2.0  # [m] the baseline controls from this far before the entry
-    ref_valid_s: float = 0.5  # [s] a reference is stale after this (mainframe or link gone)
+    ref_valid_s: float = 1.0  # [s] a reference is stale after this (mainframe or link gone)
     renew_s: float = 0.1  # [s] a standing reference is sent again this often (4 may be lost)
     speed_period_s: float = 0.05  # [s] speed set-points at 20 Hz
     step_s: float = 0.019  # [s] the mode machine at 50 Hz: every other pose at 100 Hz
@@ -325,6 +328,11 @@ class CavCore:
             if d <= self.params.baseline_range:
                 self.mode = "baseline"
             return None
+        if self.mode == "release" and self._leader_too_close(others):
+            self.mode = "cruise"  # off the run-up's schedule: follow it, plan from where it is
+            self._v_cmd = self.v
+            return self._speed_ref(acceleration(self._v_cmd, *others.leader(self), self.idm),
+                                   0.0)
         if d > self.params.plan_ahead_m:
             return None
         if self.mode == "release" and self.release_ns > now_ns:
@@ -357,14 +365,34 @@ class CavCore:
         self.events.append(Event("no_plan", self.id, z.zone, now_ns, v0, answer, us))
         self.mode = "fallback"
         self._next_retry_ns = now_ns + int(self.params.retry_s * NS)
-        stop_at = self.path.wrap(z.entry - self.params.front_offset - 0.05)
-        return Ref("stop", self.path_id, stop_s=stop_at)
+        return self._stop_before_entry(others)
+
+    def _stop_before_entry(self, others: Others) -> Ref:
+        """Stop 5 cm before the zone entry — or short of the car ahead, if that is nearer:
+        the car ahead may itself be waiting there."""
+        z = self.zone
+        assert z is not None
+        to_entry = self.ahead(z.entry) - 0.05
+        gap, _ = others.leader(self)
+        stop_in = max(0.0, min(to_entry, gap - STOP_GAP_M))
+        return Ref("stop", self.path_id, stop_s=self.path.wrap(self.s + stop_in))
+
+    def _leader_too_close(self, others: Others) -> bool:
+        """Whether the car ahead in the lane is nearer than this car needs to stop behind it
+        at the agent's controlled-stop deceleration: a time trajectory does not see it, so
+        the car must follow it instead (a leader stopped by a lost link, a fallback, a
+        failure)."""
+        gap, v_lead = others.leader(self)
+        if gap == math.inf:
+            return False
+        closing = max(0.0, self.v * self.v - v_lead * v_lead) / (2.0 * GUARD_DECEL)
+        return gap < closing + STOP_GAP_M
 
     def _in_zone(self, now_ns: int, others: Others) -> Ref | None:
         z = self.zone
         assert z is not None
-        if self._off_plan():  # stopped by a lost link or a hung process: it yields now
-            return self._broken(now_ns, others, 0.0)
+        if self._off_plan() or self._leader_too_close(others):  # a stopped car, a lost
+            return self._broken(now_ns, others, 0.0)  # link, a hung process: it yields now
         d = self.ahead(z.entry)
         if not self._entered and d <= 0.0:
             self._entered = True
@@ -442,7 +470,11 @@ class CavCore:
         z = self.zone
         assert z is not None
         if now_ns < self._next_retry_ns or self.v > 0.02:
-            return None
+            stop = self._stop_before_entry(others)  # the car ahead may move up, or stop
+            cur = self._current
+            moved = cur is None or cur.stop_s is None or stop.stop_s is None or abs(
+                self.path.delta(cur.stop_s, stop.stop_s)) > 0.01
+            return stop if moved else None
         d = self.ahead(z.entry)
         if d <= 0.02:
             d = 0.02

@@ -181,8 +181,9 @@ class World:
         coord = self.coordinators[zone]
         env = coord.envelope  # the same assumptions the plans were made on
         with self._zone_locks[zone]:
-            rivals = [o for o in coord.occupants
-                      if o.vehicle != cav.id and (o.human or o.since < me.since)]
+            rivals = [o for o in coord.occupants  # ties (one tick) broken by vehicle id
+                      if o.vehicle != cav.id and (o.human or (o.since, o.vehicle) < (
+                          me.since, me.vehicle))]
         sf = self.scenario.safety
         for con in sorted(z.conflicts_of(cav.path_id), key=lambda c: c.s_i):
             stop_at = con.s_i - sf.gamma - HOLD_BACK_M

@@ -34,7 +34,7 @@ log = logging.getLogger("minicity.campaign")
 # car-to-car (V2V) traffic: cars talk to the mainframe only, so V2V is not a link here.
 LINKS: dict[str, tuple[str, ...]] = {
     "v2i": ("vehicle/*/reference", "vehicle/*/status"),  # mainframe ↔ cars
-    "mocap": ("mocap/*",),  # the mocap bridge → the agents and the mainframe
+    "mocap": ("mocap/*", "scene/*"),  # the mocap bridge → the agents and the mainframe
     "station": ("vehicle/*/manual",),  # driver stations → their cars
 }
 METRICS = ("collisions", "min_gap_m", "vavg", "stops", "exit_time_rmse_pct")

@@ -376,6 +376,12 @@ class Link:
         decoder = codec.decoder(service.request)
 
         def on_query(query: zenoh.Query) -> None:
+            # Ended explicitly (drop on exit): a log record that keeps the exception keeps its
+            # traceback, this frame and the query, and the asker would wait out its timeout.
+            with query:
+                answer(query)
+
+        def answer(query: zenoh.Query) -> None:
             try:
                 payload = query.payload.to_bytes() if query.payload is not None else b"{}"
                 request = decoder.decode(payload)

@@ -26,12 +26,13 @@ from minicity.faults import FaultChannel, FaultEngine, rule_under
 from minicity.mcaplog import McapLog
 from mocap_bridge.camera import EmulatedCamera, TruthState, follow_truth
 from mocap_bridge.config import Emulation, Noise
-from mocap_bridge.observation import quaternion_yaw
+from mocap_bridge.messages import scene
+from mocap_bridge.observation import Observation, quaternion_yaw
 from schemas import codec
 from schemas.header import Header
-from schemas.keys import MOCAP, REFERENCE, RUN_CONTROL, TRUTH, ZONE_EVENT
+from schemas.keys import MOCAP, REFERENCE, RUN_CONTROL, SCENE, TRUTH, ZONE_EVENT
 from schemas.mainframe import RunControl
-from schemas.vehicle import MocapPose, Reference, TruthPose
+from schemas.vehicle import MocapPose, MocapScene, Reference, TruthPose
 from vehicle_agent.body import Body
 from vehicle_agent.hardware import VirtualCar
 from vehicle_agent.onboard import AgentCore, command_frames, take_frame
@@ -40,6 +41,7 @@ PHYSICS_DT_NS = 5_000_000  # 200 Hz
 CONTROL_PERIOD_NS = 20_000_000  # the agents' 50 Hz
 TRUTH_PERIOD_NS = 10_000_000  # 100 Hz, as the emulators publish it
 BASELINE_PERIOD_NS = 50_000_000
+SCENE_PERIOD_NS = 50_000_000  # the bridge's 20 Hz scene
 EPOCH_NS = 1_800_000_000 * NS  # the virtual clock's t = 0 (a fixed date: runs repeat exactly)
 
 
@@ -88,6 +90,7 @@ class Sim:
         self._due: list[tuple[int, int, Callable[..., None], tuple[object, ...]]] = []
         self._order = itertools.count()
         self._others = self.world.others()
+        self._latest: dict[str, Observation] = {}
 
     def _header(self, source: str, now_ns: int) -> Header:
         self._seq += 1
@@ -99,6 +102,7 @@ class Sim:
         now = self.t0
         next_truth = now
         next_baseline = now
+        next_scene = now
         done_at: int | None = None
         self._control_message("start", now)
         while now < end:
@@ -116,6 +120,7 @@ class Sim:
                 next_baseline += BASELINE_PERIOD_NS
                 self.world.step_baselines()
             for obs in self.camera.step(now, self._truth):
+                self._latest[obs.body] = obs
                 car = self.cars[obs.body.removeprefix("car")]
                 msg = MocapPose(self._header("mocap/sim", now), car.body, obs.frame,
                                 obs.capture_ns, obs.x, obs.y, obs.z, obs.qx, obs.qy, obs.qz,
@@ -123,6 +128,9 @@ class Sim:
                 key = self.keys.key(MOCAP, body=car.body)
                 self._send(f"agent/{car.id}", key, now, self._agent_pose, car, msg)
                 self._send("mainframe/main", key, now, self._mainframe_pose, car, msg)
+            if now >= next_scene and self._latest:
+                next_scene += SCENE_PERIOD_NS
+                self._publish_scene(now)
             while self._due and self._due[0][0] <= now:
                 _, _, fn, args = heapq.heappop(self._due)
                 fn(now, *args)
@@ -165,6 +173,17 @@ class Sim:
             key = self.keys.key(REFERENCE, car=car.id)
             self.log.write(key, codec.encode(out), now)
             self._send(f"agent/{car.id}", key, now, self._agent_reference, car, out)
+
+    def _publish_scene(self, now: int) -> None:
+        """Every body at once, to every agent's emergency brake (as the bridge does)."""
+        msg = scene(self._latest, self._header("mocap/sim", now))
+        key = self.keys.key(SCENE, bridge="mocap")
+        self.log.write(key, codec.encode(msg), now)
+        for car in self.cars.values():
+            self._send(f"agent/{car.id}", key, now, self._agent_scene, car, msg)
+
+    def _agent_scene(self, now: int, car: SimCar, msg: MocapScene) -> None:
+        car.agent.on_scene(msg)
 
     def _agent_reference(self, now: int, car: SimCar, msg: Reference) -> None:
         car.agent.on_reference(msg)

@@ -116,6 +116,7 @@ class BridgeConfig(msgspec.Struct, forbid_unknown_fields=True):
     plausibility: Plausibility = msgspec.field(default_factory=Plausibility)
     health: Health = msgspec.field(default_factory=Health)
     viz: Viz = msgspec.field(default_factory=Viz)
+    scene_hz: NonNegF = 20.0  # [Hz] every body in one message, for the cars' emergency brakes
 
     def origin_of(self, body: Body) -> Literal["physical", "virtual"]:
         if body.origin:

@@ -27,6 +27,7 @@ from schemas.keys import (
     MOCAP_HEALTH,
     REFERENCE,
     RUN_CONTROL,
+    SCENE,
     STATION_STATUS,
     STATUS,
     TRUTH,
@@ -72,7 +73,7 @@ def may_publish(p: Principal) -> list[tuple[Topic[Any], dict[str, str]]]:
         case "aerial":
             return [(DRONE_STATUS, {"drone": p.id}), (DRONE_RESULT, {"drone": p.id})]
         case "mocap":
-            return [(MOCAP, {}), (MOCAP_HEALTH, {"bridge": p.id}),
+            return [(MOCAP, {}), (SCENE, {"bridge": p.id}), (MOCAP_HEALTH, {"bridge": p.id}),
                     (VIZ_POSE, {}), (VIZ_TF, {}),
                     (VIZ_SCENE, {})]
         case "runner":

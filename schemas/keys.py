@@ -85,6 +85,9 @@ TRUTH = Topic("truth/{body}", type=vehicle.TruthPose, schema_name="minicity.Trut
 # full transmit queue stalled `put` for up to 11 ms; batched, 1.3 ms at most).
 MOCAP = Topic("mocap/{body}", type=vehicle.MocapPose, schema_name="minicity.MocapPose",
               reliable=False)
+# Every body at once, at 20 Hz (not under mocap/: a subscriber to every pose must not get it).
+SCENE = Topic("scene/{bridge}", type=vehicle.MocapScene, schema_name="minicity.MocapScene",
+              reliable=False)
 REFERENCE = Topic("vehicle/{car}/reference", type=vehicle.Reference,
                   schema_name="minicity.Reference", reliable=False, express=True)
 STATUS = Topic("vehicle/{car}/status", type=vehicle.VehicleStatus,
@@ -137,6 +140,7 @@ ALIVE = Token("alive/{kind}/{id}")
 TOPICS: tuple[Topic[Any], ...] = (
     TRUTH,
     MOCAP,
+    SCENE,
     REFERENCE,
     STATUS,
     MANUAL,

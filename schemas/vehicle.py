@@ -43,6 +43,24 @@ class MocapPose(msgspec.Struct):
     latency_ns: TimeNs = 0  # exposure → pose available, as the capture system reports or emulates
 
 
+class BodyState(msgspec.Struct, array_like=True):
+    """One body in a scene: where it was at its capture time (compact: many per message)."""
+
+    body: Ident
+    capture_ns: TimeNs
+    x: Real
+    y: Real
+    yaw: Real
+
+
+class MocapScene(msgspec.Struct):
+    """Every tracked body at once, at a low rate (20 Hz): what a car's automatic emergency
+    braking looks at, independent of the mainframe and of the V2I link."""
+
+    header: Header
+    bodies: Annotated[list[BodyState], msgspec.Meta(max_length=1000)]
+
+
 class TrajectoryRef(msgspec.Struct, tag="trajectory"):
     """Follow s(t) = s0 + a τ³ + b τ² + c τ + d along `path`, τ = (t − t0_ns) / 1e9 s."""
 

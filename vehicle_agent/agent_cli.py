@@ -26,8 +26,8 @@ from minicity.errors import InputError
 from minicity.link import Link, Publisher
 from minicity.probe import percentile
 from minicity.shell import setup_logging, stop_event
-from schemas.keys import ESTOP, MANUAL, MOCAP, REFERENCE, STATUS
-from schemas.vehicle import EStop, ManualCommand, MocapPose, Reference, VehicleStatus
+from schemas.keys import ESTOP, MANUAL, MOCAP, REFERENCE, SCENE, STATUS
+from schemas.vehicle import EStop, ManualCommand, MocapPose, MocapScene, Reference, VehicleStatus
 from vehicle_agent.bus import open_car_bus
 from vehicle_agent.onboard import (
     AgentCore,
@@ -92,6 +92,10 @@ class AgentShell:
             if not self.core.on_manual(cmd, time.time_ns()):
                 self.link.ratelog.warning("manual", "refused manual command from station %s",
                                           cmd.station)
+
+    def on_scene(self, scene: MocapScene) -> None:
+        with self.lock:
+            self.core.on_scene(scene)
 
     def on_mainframe(self, _kind: str, _id: str, alive: bool) -> None:
         with self.lock:
@@ -177,6 +181,7 @@ class AgentShell:
             "can_rx": self.can_rx,
             "bad_frames": self.bad_frames,
             "rejected_inputs": self.core.rejected,
+            "aeb_brakes": self.core.aeb_brakes,
         }
 
 
@@ -197,6 +202,7 @@ def run(args: argparse.Namespace) -> int:
             link.subscribe(MANUAL, shell.on_manual, car=args.car)
             link.subscribe(ESTOP, shell.on_estop)
             link.watch_alive(shell.on_mainframe, kind="mainframe")
+            link.subscribe(SCENE, shell.on_scene)
             link.ready()
             log.info("agent %s: %s on %s, map %s, %.0f Hz", args.car, link.node,
                      bus.channel_info, road.name, args.rate)

@@ -8,7 +8,8 @@ Watchdogs, checked every step (times in Unix ns, wall clock):
 - reference past its `valid_until` → stop along the path;
 - no motor-controller status for `can_timeout` → fault, brake;
 - e-stop engaged → brake at once (latched until released);
-- manual mode without a fresh command for `manual_timeout`, or the deadman released → brake.
+- manual mode without a fresh command for `manual_timeout`, or the deadman released → brake;
+- automated, a body in the lane ahead nearer than the car can stop in (`aeb`) → brake.
 """
 
 from __future__ import annotations
@@ -22,15 +23,18 @@ import can
 from mainframe.roadmap import Path, Projection, RoadMap
 from schemas import canframes as cf
 from schemas.vehicle import (
+    BodyState,
     ManualCommand,
     MocapPose,
+    MocapScene,
     Mode,
     Reference,
     SpeedRef,
     StopRef,
     TrajectoryRef,
 )
-from vehicle_agent import tracking
+from vehicle_agent import aeb, tracking
+from vehicle_agent.aeb import AebParams
 from vehicle_agent.car import LAB_CAR, CarParams
 
 MS = 1_000_000  # ns
@@ -93,6 +97,9 @@ class AgentCore:
     rejected: int = 0  # inputs refused (wrong car, unknown path, foreign station, future pose)
     mainframe_seen: bool = False
     mainframe_lost: bool = False
+    scene: list[BodyState] = field(default_factory=list)  # every body, for the AEB
+    aeb_params: AebParams = field(default_factory=AebParams)
+    aeb_brakes: int = 0  # control periods the AEB braked
     _proj: Projection | None = None
     _stop_speed: float | None = None  # [m/s] ramp of a controlled stop
     _last_step_ns: int = 0
@@ -138,6 +145,9 @@ class AgentCore:
             self.mainframe_seen, self.mainframe_lost = True, False
         elif self.mainframe_seen:
             self.mainframe_lost = True
+
+    def on_scene(self, scene: MocapScene) -> None:
+        self.scene = scene.bodies
 
     def on_estop(self, engaged: bool, reason: str, stamp_ns: int = 0) -> None:
         """Engage or release; a message created before the last one applied (from anyone) is
@@ -198,6 +208,11 @@ class AgentCore:
             self.mode = "stopping"
             stop_s = ref.stop_s if isinstance(ref, StopRef) else None
             return self._controlled_stop(stop_s, steer, dt)
+        if self._obstacle_ahead(now_ns):
+            faults.append("aeb")
+            self.mode = "stopping"
+            self.aeb_brakes += 1
+            return self._brake(p.brake_current, steer)
         self._stop_speed = None
         self.mode = "auto"
         if isinstance(ref, TrajectoryRef):
@@ -213,6 +228,14 @@ class AgentCore:
         return self._drive(min(v_cmd, p.max_speed), steer)
 
     # --- helpers --------------------------------------------------------------------
+    def _obstacle_ahead(self, now_ns: int) -> bool:
+        """The AEB: a body in the lane ahead nearer than this car can stop in."""
+        if not self.scene or not self.track.path:
+            return False
+        gap = aeb.gap_ahead(self.map.paths[self.track.path], self.track.s, self.scene,
+                            f"car{self.car_id}", now_ns, self.aeb_params)
+        return aeb.must_brake(self.wheel_speed, gap, self.aeb_params)
+
     def _steer_along_path(self, now_ns: int) -> float:
         """Match the pose to the reference's path and compute the steering angle.
 

@@ -1,0 +1,145 @@
+"""What keeps cars apart when a plan's assumption breaks: the mainframe's guards (a stop point
+short of the car ahead, a run-up that turns to following, a plan left when the car ahead is
+too near or the car is off it, a failed car handed back) and the car's own emergency brake."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from mainframe.cav import NS, PLAN_DEVIATION_M, CavCore
+from mainframe.mapfile import load_map
+from mainframe.scenario import load_scenario
+from mainframe.world import World
+from schemas.header import Header
+from schemas.vehicle import BodyState, MocapPose, MocapScene, SpeedRef
+from vehicle_agent import aeb
+from vehicle_agent.onboard import AgentCore
+
+ROAD = load_map("roundabout")
+T0 = 1_800_000_000 * NS
+H = Header("test/0", 0, T0)
+
+
+def _put(cav: CavCore, s: float, v: float, t: float) -> None:
+    """Poses of `cav` with its rear axle at path s at time t, moving at v."""
+    for k in range(10, -1, -1):
+        p = cav.path.pose(cav.path.wrap(s - v * k * 0.01))
+        cav.on_pose(p.x, p.y, p.heading, int((t - k * 0.01) * NS))
+
+
+@pytest.fixture
+def world() -> World:
+    return World(load_scenario("roundabout"), epoch_ns=0)
+
+
+def test_a_stop_before_the_entry_stays_short_of_the_car_waiting_there(world: World):
+    lead, me = world.cavs["1"], world.cavs["2"]  # both on P2, 2 behind 1
+    zone = me.zones()[0]
+    me.zone = lead.zone = zone
+    entry_rear = zone.entry - me.params.front_offset
+    _put(lead, entry_rear - 0.05, 0.0, 5.0)  # stopped at its own stop point
+    _put(me, entry_rear - 0.6, 0.3, 5.0)
+    stop = me._stop_before_entry(world.others())
+    lead_rear = lead.s - 0.0125
+    assert stop.stop_s is not None
+    assert me.path.delta(stop.stop_s + me.params.front_offset, lead_rear) >= 0.1 - 1e-6
+    lead.s = me.s + 5.0  # the car ahead gone: the stop point is the entry again
+    lead.x = lead.y = 99.0
+    far = me._stop_before_entry(world.others())
+    assert far.stop_s == pytest.approx(me.path.wrap(entry_rear - 0.05), abs=1e-6)
+
+
+def test_a_run_up_behind_a_stopped_car_turns_to_following_it(world: World):
+    lead, me = world.cavs["1"], world.cavs["2"]
+    me.zone = lead.zone = me.zones()[0]
+    me.mode = "release"
+    _put(lead, me.stage_s + 0.35, 0.0, 3.0)
+    _put(me, me.stage_s + 0.1, 0.4, 3.0)
+    ref = me._approach(3 * NS, world.others())
+    assert me.mode == "cruise" and ref is not None and ref.kind == "speed"
+    assert ref.accel < 0.0  # braking for it
+
+
+def test_a_car_off_its_plan_leaves_it(world: World):
+    me = world.cavs["1"]
+    z = me.zones()[0]
+    answer, _ = world.plan(z.zone, me._query(int(2 * NS), 0.4))
+    assert answer.feasible
+    me.mode, me.zone, me._entered = "zone", z, True
+    me.plan = me._plan_ref(z, answer)
+    t = 5 * NS
+    on_plan = me.plan.position(t)
+    _put(me, on_plan, 0.4, t / NS)
+    assert not me._off_plan()
+    _put(me, on_plan - PLAN_DEVIATION_M - 0.02, 0.0, t / NS)  # it stopped: behind its plan
+    assert me._off_plan()
+    me.step(t, world.others())
+    assert me.mode == "yield" and me.plan is None
+
+
+def test_a_failed_car_is_an_obstacle_then_is_handed_back_where_it_stands(world: World):
+    me = world.cavs["4"]
+    z = me.zones()[0]
+    me.mode, me.zone = "zone", z
+    _put(me, z.entry + 1.0, 0.0, 8.0)  # 1 m into the zone, stopped
+    world.take_over(me, "failed")
+    assert me.mode == "failed" and me.failed_ns == me.pose_ns
+    (occ,) = world.coordinators[z.zone].occupants
+    assert occ.vehicle == "4" and occ.human  # planned around like a human car
+    assert not world.done()  # the others still to go
+    world.hand_back(me, 11 * NS)
+    assert me.mode == "yield" and me.yield_since_ns == me.failed_ns
+    assert me.events[-1].kind == "rejoined"
+    other = world.cavs["5"]
+    other.zone = other.zones()[0]
+    _put(other, other.zone.entry - 0.5, 0.0, 11.0)
+    world.take_over(other, "failed")
+    world.hand_back(other, 12 * NS)
+    assert other.mode == "fallback"  # just before its zone: a plan from rest
+
+
+# --- the car's own emergency brake -----------------------------------------------------------
+def _body(name: str, s: float, offset: float = 0.0, age_s: float = 0.0,
+          heading_turn: float = 0.0) -> BodyState:
+    p = ROAD.paths["P1"].pose(s)
+    nx, ny = -math.sin(p.heading), math.cos(p.heading)
+    return BodyState(name, T0 - int(age_s * NS), p.x + offset * nx, p.y + offset * ny,
+                     p.heading + heading_turn)
+
+
+@pytest.mark.parametrize(("body", "gap"), [
+    (_body("car9", 1.3), 0.3 - 0.0875 - 0.035),  # in the lane, 0.3 m ahead
+    (_body("car9", 1.2, heading_turn=math.pi / 2), 0.2 - 0.0875 - 0.035),  # crossing
+    (_body("car9", 1.3, offset=0.2), math.inf),  # the next lane
+    (_body("car9", 0.9), math.inf),  # behind
+    (_body("car9", 1.3, age_s=1.0), math.inf),  # a stale scene says nothing
+    (_body("car7", 1.3), math.inf),  # itself
+])
+def test_the_gap_ahead_counts_only_bodies_in_the_lane_ahead(body, gap):
+    got = aeb.gap_ahead(ROAD.paths["P1"], 1.0, [body], "car7", T0)
+    assert got == pytest.approx(gap, abs=1e-3)
+
+
+def test_must_brake_when_the_gap_is_less_than_the_stopping_distance():
+    p = aeb.AebParams()
+    v = 0.4
+    need = v * v / (2 * p.decel) + p.margin
+    assert aeb.must_brake(v, need - 0.01) and not aeb.must_brake(v, need + 0.01)
+    assert not aeb.must_brake(0.0, p.margin + 0.001) and not aeb.must_brake(v, math.inf)
+
+
+def test_the_agent_brakes_for_a_stopped_car_ahead_whatever_its_reference_says():
+    core = AgentCore(ROAD, "7")
+    p = ROAD.paths["P1"].pose(1.0)
+    qz, qw = math.sin(p.heading / 2), math.cos(p.heading / 2)
+    core.on_status(core.params.car.erpm(0.4), T0)
+    core.on_pose(MocapPose(H, "car7", 1, T0, p.x, p.y, 0.0, 0.0, 0.0, qz, qw))
+    core.on_reference(SpeedRef(H, T0 - NS, T0 + NS, "P1", 0.4))
+    assert core.step(T0).kind == "rpm" and core.mode == "auto"  # a free road: it drives
+    core.on_scene(MocapScene(H, [_body("car3", 1.25)]))
+    cmd = core.step(T0 + 10_000_000)
+    assert cmd.kind == "brake" and "aeb" in core.faults and core.aeb_brakes == 1
+    core.on_scene(MocapScene(H, [_body("car3", 2.5)]))  # it drove on
+    assert core.step(T0 + 20_000_000).kind == "rpm"
