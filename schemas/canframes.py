@@ -8,6 +8,7 @@ defines them for id 0, and this module adds or strips the id.
 from __future__ import annotations
 
 import functools
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -40,10 +41,41 @@ class Frame:
     signals: dict[str, float]
 
 
+# The frames the stack sends and reads: a DBC given instead of ours must define them all.
+REQUIRED = ("VESC_SET_DUTY", "VESC_SET_CURRENT", "VESC_SET_CURRENT_BRAKE", "VESC_SET_RPM",
+            "VESC_STATUS", "VESC_STATUS_4", "VESC_PING", "VESC_PONG", "VESC_STATUS_5",
+            "SERVO_CMD", "SERVO_STATUS")
+
+
+class DbcError(ValueError):
+    """A DBC file that cannot serve: unreadable, not a DBC, or missing one of our frames."""
+
+    def __init__(self, path: str, reason: str) -> None:
+        self.path, self.reason = path, reason
+        super().__init__(f"{path}: {reason}")
+
+
+def dbc_path() -> str:
+    """Ours, or the lab's (`MINICITY_DBC`: e.g. another firmware's signal scaling)."""
+    return os.environ.get("MINICITY_DBC") or str(DBC_PATH)
+
+
 @functools.cache
 def database() -> Database:
-    db = cantools.database.load_file(str(DBC_PATH))
-    assert isinstance(db, Database)
+    path = dbc_path()
+    try:
+        db = cantools.database.load_file(path, database_format="dbc")
+    except OSError as exc:
+        raise DbcError(path, exc.strerror or str(exc)) from None
+    except Exception as exc:  # cantools raises its own parse errors, of several kinds
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise DbcError(path, f"not a valid DBC file: {first}") from None
+    if not isinstance(db, Database):
+        raise DbcError(path, "not a CAN database")
+    names = {m.name for m in db.messages}
+    missing = [n for n in REQUIRED if n not in names]
+    if missing:
+        raise DbcError(path, f"BO_ {missing[0]}: frame missing (needs {', '.join(REQUIRED)})")
     return db
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import can
 
 from minicity.errors import InputError
+from schemas import canframes as cf
 
 VESC_BITRATE = 500_000  # [bit/s]
 
@@ -20,7 +21,12 @@ def context(car: str) -> str:
 
 
 def open_car_bus(car: str, interface: str | None = None, channel: str | None = None) -> can.BusABC:
-    """The car's bus; InputError (one clear line) if it cannot be opened."""
+    """The car's bus; InputError (one clear line) if it cannot be opened, or if the DBC its
+    frames are coded with cannot serve — checked first, so nothing is half-started."""
+    try:
+        cf.database()
+    except cf.DbcError as exc:
+        raise InputError(exc.path, "", exc.reason) from None
     ctx = context(car)
     kwargs: dict[str, object] = {}
     if interface:
