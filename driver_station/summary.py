@@ -21,8 +21,9 @@ from collections import deque
 from dataclasses import dataclass, field
 from typing import Any
 
-from mainframe.results import FRONT_OFFSET, MOVING_SPEED, STOP_SPEED, body_gap, corners
+from mainframe.results import MOVING_SPEED, STOP_SPEED
 from mainframe.roadmap import RoadMap
+from vehicle_agent.bodies import FRONT_OFFSET, body_gap, corners
 from vehicle_agent.car import LAB_CAR
 
 NS = 1_000_000_000

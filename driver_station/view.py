@@ -16,8 +16,8 @@ from types import ModuleType
 from typing import Any
 
 from driver_station.tracks import BodyState, car_id
-from mainframe.results import corners
 from mainframe.roadmap import RoadMap
+from vehicle_agent.bodies import corners
 
 LANE_WIDTH = 0.14  # [m] drawn road width (3.5 m full scale)
 FULL_SCALE = 25.0  # the testbed's scale 1:25, for km/h on the speedometer

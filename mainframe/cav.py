@@ -40,6 +40,7 @@ Mode = Literal["staged", "release", "cruise", "zone", "baseline", "fallback", "y
 PLAN_DEVIATION_M = 0.15  # [m] a car this far behind or ahead of its zone plan has lost it
 STOP_GAP_M = 0.1  # [m] a stop point keeps this far behind the car ahead
 GUARD_DECEL = 0.4  # [m/s²] the agent's controlled stop: what a car can count on to stop
+LEADER_STOPPED = 0.05  # [m/s] a car ahead this slow counts as stopped
 REJOIN_FALLBACK_M = 1.0  # [m] a car handed back this close before a zone starts from rest
 
 
@@ -378,15 +379,14 @@ class CavCore:
         return Ref("stop", self.path_id, stop_s=self.path.wrap(self.s + stop_in))
 
     def _leader_too_close(self, others: Others) -> bool:
-        """Whether the car ahead in the lane is nearer than this car needs to stop behind it
-        at the agent's controlled-stop deceleration: a time trajectory does not see it, so
-        the car must follow it instead (a leader stopped by a lost link, a fallback, a
-        failure)."""
+        """Whether the car ahead in the lane has (nearly) stopped nearer than this car needs
+        to stop behind it at the agent's controlled-stop deceleration: a time trajectory does
+        not see it, so the car must follow it instead (a leader stopped by a lost link, a
+        fallback, a failure). A leader still moving is on its own plan, which keeps clear."""
         gap, v_lead = others.leader(self)
-        if gap == math.inf:
+        if gap == math.inf or v_lead > LEADER_STOPPED:
             return False
-        closing = max(0.0, self.v * self.v - v_lead * v_lead) / (2.0 * GUARD_DECEL)
-        return gap < closing + STOP_GAP_M
+        return gap < self.v * self.v / (2.0 * GUARD_DECEL) + STOP_GAP_M
 
     def _in_zone(self, now_ns: int, others: Others) -> Ref | None:
         z = self.zone

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from mainframe.results import body_gap, corners
+from vehicle_agent.bodies import body_gap, corners
 
 NS = 1_000_000_000
 

@@ -11,8 +11,9 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from mainframe.results import FRONT_OFFSET, NS, read_log  # noqa: E402
+from mainframe.results import NS, read_log  # noqa: E402
 from mainframe.scenario import Scenario  # noqa: E402
+from vehicle_agent.bodies import FRONT_OFFSET  # noqa: E402
 
 COLORS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
 

@@ -26,8 +26,8 @@ from minicity.faults import FaultChannel, FaultEngine, rule_under
 from minicity.mcaplog import McapLog
 from mocap_bridge.camera import EmulatedCamera, TruthState, follow_truth
 from mocap_bridge.config import Emulation, Noise
-from mocap_bridge.messages import scene
-from mocap_bridge.observation import Observation, quaternion_yaw
+from mocap_bridge.observation import quaternion_yaw
+from mocap_bridge.scene import SceneBuilder
 from schemas import codec
 from schemas.header import Header
 from schemas.keys import MOCAP, REFERENCE, RUN_CONTROL, SCENE, TRUTH, ZONE_EVENT
@@ -90,7 +90,7 @@ class Sim:
         self._due: list[tuple[int, int, Callable[..., None], tuple[object, ...]]] = []
         self._order = itertools.count()
         self._others = self.world.others()
-        self._latest: dict[str, Observation] = {}
+        self._scene = SceneBuilder()
 
     def _header(self, source: str, now_ns: int) -> Header:
         self._seq += 1
@@ -120,7 +120,7 @@ class Sim:
                 next_baseline += BASELINE_PERIOD_NS
                 self.world.step_baselines()
             for obs in self.camera.step(now, self._truth):
-                self._latest[obs.body] = obs
+                self._scene.add(obs)
                 car = self.cars[obs.body.removeprefix("car")]
                 msg = MocapPose(self._header("mocap/sim", now), car.body, obs.frame,
                                 obs.capture_ns, obs.x, obs.y, obs.z, obs.qx, obs.qy, obs.qz,
@@ -128,7 +128,7 @@ class Sim:
                 key = self.keys.key(MOCAP, body=car.body)
                 self._send(f"agent/{car.id}", key, now, self._agent_pose, car, msg)
                 self._send("mainframe/main", key, now, self._mainframe_pose, car, msg)
-            if now >= next_scene and self._latest:
+            if now >= next_scene and self._scene.latest:
                 next_scene += SCENE_PERIOD_NS
                 self._publish_scene(now)
             while self._due and self._due[0][0] <= now:
@@ -176,7 +176,7 @@ class Sim:
 
     def _publish_scene(self, now: int) -> None:
         """Every body at once, to every agent's emergency brake (as the bridge does)."""
-        msg = scene(self._latest, self._header("mocap/sim", now))
+        msg = self._scene.message(self._header("mocap/sim", now))
         key = self.keys.key(SCENE, bridge="mocap")
         self.log.write(key, codec.encode(msg), now)
         for car in self.cars.values():

@@ -26,8 +26,9 @@ from minicity.link import Link, Publisher
 from minicity.shell import setup_logging, stop_event
 from mocap_bridge.bridge import BridgeCore
 from mocap_bridge.config import BridgeConfig, check
-from mocap_bridge.messages import frame_transform, mocap_pose, pose_in_frame, scene
+from mocap_bridge.messages import frame_transform, mocap_pose, pose_in_frame
 from mocap_bridge.observation import Observation
+from mocap_bridge.scene import SceneBuilder
 from mocap_bridge.source import BACKENDS, PoseSource, open_source
 from schemas import codec
 from schemas.keys import MOCAP, MOCAP_HEALTH, SCENE, VIZ_POSE, VIZ_TF, check_chunk
@@ -113,7 +114,7 @@ class BridgeShell:
         self._scene: Publisher[MocapScene] = link.publisher(SCENE, bridge=link.id)
         self._scene_period_ns = round(1e9 / cfg.scene_hz) if cfg.scene_hz > 0 else 0
         self._next_scene_ns = 0
-        self._latest: dict[str, Observation] = {}
+        self._scene_builder = SceneBuilder()
         self._health_period_ns = round(1e9 / cfg.health.publish_hz)
         self.last_health: MocapHealth | None = None
 
@@ -128,13 +129,13 @@ class BridgeShell:
             pub = self._pose[obs.body]
             pub.put_bytes(encode(mocap_pose(obs, pub.header())))
             n += 1
-            self._latest[obs.body] = obs
+            self._scene_builder.add(obs)
             every = self._viz_every.get(obs.body)
             if every and obs.frame % every[0] == every[1]:
                 viz.append(obs)
-        if self._scene_period_ns and now_ns >= self._next_scene_ns and self._latest:
+        if self._scene_period_ns and now_ns >= self._next_scene_ns and self._scene_builder.latest:
             self._next_scene_ns = now_ns + self._scene_period_ns
-            self._scene.put(scene(self._latest, self._scene.header()))
+            self._scene.put(self._scene_builder.message(self._scene.header()))
         frame_id = self.cfg.viz.frame_id
         for obs in viz:  # after every pose of the frame: they are what consumers wait for
             self._viz_pose[obs.body].put_bytes(encode(pose_in_frame(obs, frame_id)))

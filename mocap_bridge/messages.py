@@ -1,13 +1,12 @@
 """An accepted observation as the messages the bridge publishes: the minicity pose and its
-Foxglove twins (so a recording shows every body in Foxglove's 3D panel, in frame `world`),
-and the scene of every body at once."""
+Foxglove twins (so a recording shows every body in Foxglove's 3D panel, in frame `world`)."""
 
 from __future__ import annotations
 
-from mocap_bridge.observation import Observation, quaternion_yaw
+from mocap_bridge.observation import Observation
 from schemas.foxglove import FrameTransform, Pose, PoseInFrame, Quaternion, Time, Vector3
 from schemas.header import Header
-from schemas.vehicle import BodyState, MocapPose, MocapScene
+from schemas.vehicle import MocapPose
 
 
 def mocap_pose(obs: Observation, header: Header) -> MocapPose:
@@ -48,9 +47,3 @@ def frame_transform(obs: Observation, parent: str) -> FrameTransform:
         rotation=Quaternion(obs.qx, obs.qy, obs.qz, obs.qw),
     )
 
-
-def scene(latest: dict[str, Observation], header: Header) -> MocapScene:
-    """The newest accepted pose of every body, yaw from its quaternion."""
-    return MocapScene(header, [BodyState(o.body, o.capture_ns, o.x, o.y,
-                                         quaternion_yaw(o.qx, o.qy, o.qz, o.qw))
-                               for o in latest.values()])

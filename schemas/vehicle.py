@@ -51,6 +51,7 @@ class BodyState(msgspec.Struct, array_like=True):
     x: Real
     y: Real
     yaw: Real
+    v: Real = 0.0  # [m/s] speed over the last scene period (0: first seen)
 
 
 class MocapScene(msgspec.Struct):

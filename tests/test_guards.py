@@ -102,24 +102,27 @@ def test_a_failed_car_is_an_obstacle_then_is_handed_back_where_it_stands(world: 
 
 # --- the car's own emergency brake -----------------------------------------------------------
 def _body(name: str, s: float, offset: float = 0.0, age_s: float = 0.0,
-          heading_turn: float = 0.0) -> BodyState:
+          heading_turn: float = 0.0, v: float = 0.3) -> BodyState:
     p = ROAD.paths["P1"].pose(s)
     nx, ny = -math.sin(p.heading), math.cos(p.heading)
     return BodyState(name, T0 - int(age_s * NS), p.x + offset * nx, p.y + offset * ny,
-                     p.heading + heading_turn)
+                     p.heading + heading_turn, v)
 
 
-@pytest.mark.parametrize(("body", "gap"), [
-    (_body("car9", 1.3), 0.3 - 0.0875 - 0.035),  # in the lane, 0.3 m ahead
-    (_body("car9", 1.2, heading_turn=math.pi / 2), 0.2 - 0.0875 - 0.035),  # crossing
-    (_body("car9", 1.3, offset=0.2), math.inf),  # the next lane
-    (_body("car9", 0.9), math.inf),  # behind
-    (_body("car9", 1.3, age_s=1.0), math.inf),  # a stale scene says nothing
-    (_body("car7", 1.3), math.inf),  # itself
+ME = _body("car7", 1.0)
+
+
+@pytest.mark.parametrize(("body", "gap", "v_along"), [
+    (_body("car9", 1.3), 0.3 - 0.1, 0.3),  # in the lane, rear axles 0.3 m apart: 0.2 m gap
+    (_body("car9", 1.25, heading_turn=math.pi / 2), 0.25 - 0.0875 - 0.035, 0.0),  # crossing
+    (_body("car9", 1.3, offset=0.2), math.inf, 0.0),  # the next lane
+    (_body("car9", 0.9), math.inf, 0.0),  # behind
+    (_body("car9", 1.3, age_s=1.0), math.inf, 0.0),  # a stale scene says nothing
+    (_body("car7", 1.3), math.inf, 0.0),  # itself
 ])
-def test_the_gap_ahead_counts_only_bodies_in_the_lane_ahead(body, gap):
-    got = aeb.gap_ahead(ROAD.paths["P1"], 1.0, [body], "car7", T0)
-    assert got == pytest.approx(gap, abs=1e-3)
+def test_the_obstacle_ahead_is_only_a_body_in_the_lane_ahead(body, gap, v_along):
+    got, v = aeb.obstacle_ahead(ROAD.paths["P1"], 1.0, ME, [body], T0)
+    assert got == pytest.approx(gap, abs=1e-3) and v == pytest.approx(v_along, abs=1e-6)
 
 
 def test_must_brake_when_the_gap_is_less_than_the_stopping_distance():
@@ -128,6 +131,7 @@ def test_must_brake_when_the_gap_is_less_than_the_stopping_distance():
     need = v * v / (2 * p.decel) + p.margin
     assert aeb.must_brake(v, need - 0.01) and not aeb.must_brake(v, need + 0.01)
     assert not aeb.must_brake(0.0, p.margin + 0.001) and not aeb.must_brake(v, math.inf)
+    assert not aeb.must_brake(v, p.margin + 0.001, v_other=v)  # as fast as we are: no closing
 
 
 def test_the_agent_brakes_for_a_stopped_car_ahead_whatever_its_reference_says():
@@ -138,8 +142,23 @@ def test_the_agent_brakes_for_a_stopped_car_ahead_whatever_its_reference_says():
     core.on_pose(MocapPose(H, "car7", 1, T0, p.x, p.y, 0.0, 0.0, 0.0, qz, qw))
     core.on_reference(SpeedRef(H, T0 - NS, T0 + NS, "P1", 0.4))
     assert core.step(T0).kind == "rpm" and core.mode == "auto"  # a free road: it drives
-    core.on_scene(MocapScene(H, [_body("car3", 1.25)]))
+    core.on_scene(MocapScene(H, [_body("car3", 1.25, v=0.0)]))  # stopped 0.15 m ahead
     cmd = core.step(T0 + 10_000_000)
     assert cmd.kind == "brake" and "aeb" in core.faults and core.aeb_brakes == 1
     core.on_scene(MocapScene(H, [_body("car3", 2.5)]))  # it drove on
     assert core.step(T0 + 20_000_000).kind == "rpm"
+
+
+def test_the_scene_carries_each_bodys_speed_over_the_last_period():
+    from mocap_bridge.observation import Observation
+    from mocap_bridge.scene import SceneBuilder
+
+    sb = SceneBuilder()
+    sb.add(Observation("car1", 1, T0, 0, 1.0, 2.0, 0.0, 0.0, 0.0, 0.0, 1.0))
+    (first,) = sb.message(H).bodies
+    assert first.v == 0.0 and (first.x, first.y, first.yaw) == (1.0, 2.0, 0.0)
+    sb.add(Observation("car1", 6, T0 + 50_000_000, 0, 1.02, 2.0, 0.0, 0.0, 0.0, 0.0, 1.0))
+    (second,) = sb.message(H).bodies
+    assert second.v == pytest.approx(0.4)
+    (again,) = sb.message(H).bodies  # no new frame of it: as it was
+    assert again.v == pytest.approx(0.4)

@@ -39,13 +39,13 @@ from driver_station.station import StationCore
 from driver_station.summary import SessionData, summarize
 from driver_station.tracks import BodyState, Tracks
 from mainframe.mapfile import decode_map, load_map
-from mainframe.results import body_gap, corners
 from minicity.errors import InputError
 from schemas import codec
 from schemas.header import Header
 from schemas.keys import MANUAL, MOCAP, STATUS, Keys
 from schemas.vehicle import ManualCommand, MocapPose, VehicleStatus
 from vehicle_agent import tracking
+from vehicle_agent.bodies import body_gap, corners
 from vehicle_agent.body import Body
 
 S = 1_000_000_000

@@ -18,11 +18,11 @@ from station_rig import Cars, S
 
 from driver_station.mapping import load_mapping
 from helpers import wait_until
-from mainframe.results import body_gap, corners
 from minicity.link import Link
 from schemas import canframes as cf
 from schemas.keys import ESTOP, MOCAP, RUN_CONTROL, STATUS
 from schemas.mainframe import RunControl
+from vehicle_agent.bodies import body_gap, corners
 
 # The virtual wheel's axes: 0 steering (−1 left … 1 right), 1 throttle and 2 brake pedals
 # (−1 released … 1 floored); buttons: 0 deadman, 1 take over, 2 hand back, 3 e-stop, 4 release,

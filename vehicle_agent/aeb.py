@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 from mainframe.roadmap import Path
 from schemas.vehicle import BodyState
+from vehicle_agent.bodies import body_gap, corners
 from vehicle_agent.car import LAB_CAR
 
 NS = 1_000_000_000
@@ -30,30 +31,30 @@ class AebParams:
     max_age_s: float = 0.5  # [s] an older scene says nothing
 
 
-def gap_ahead(path: Path, s: float, bodies: list[BodyState], me: str, now_ns: int,
-              p: AebParams = AebParams()) -> float:
-    """[m] body gap to the nearest other body in the lane ahead (inf: none), each carried
-    forward by nothing: a stale position is conservative for a car ahead that is moving."""
-    me_pose = path.pose(s)
-    best = math.inf
-    front = LAB_CAR.length - LAB_CAR.rear_overhang
+def obstacle_ahead(path: Path, s: float, me: BodyState, bodies: list[BodyState], now_ns: int,
+                   p: AebParams = AebParams()) -> tuple[float, float]:
+    """(body gap [m], its speed along the path [m/s]) of the nearest other body in the lane
+    ahead of `me` (at path s); (inf, 0) if none. A stale position is conservative for a car
+    ahead that moves on; a body crossing the lane has no speed along it."""
+    best, best_v = math.inf, 0.0
+    mine = corners(me.x, me.y, me.yaw)
     for b in bodies:
-        if b.body == me or (now_ns - b.capture_ns) / NS > p.max_age_s:
+        if b.body == me.body or (now_ns - b.capture_ns) / NS > p.max_age_s:
             continue
-        if math.hypot(b.x - me_pose.x, b.y - me_pose.y) > p.look_ahead + LAB_CAR.length:
+        if math.hypot(b.x - me.x, b.y - me.y) > p.look_ahead + LAB_CAR.length:
             continue
         pr = path.project(b.x, b.y, None, hint=s, window=(0.0, p.look_ahead))
-        if pr.distance > p.half_width:
-            continue
-        along = path.delta(s, pr.s)
-        if along <= 0.0:
-            continue  # beside or behind the rear axle: not ahead
-        # its nearest point: the rear bumper of a car ahead, the near side of one crossing
-        gap = along - front - max(LAB_CAR.rear_overhang, LAB_CAR.width / 2)
-        best = min(best, max(0.0, gap))
-    return best
+        if pr.distance > p.half_width or path.delta(s, pr.s) <= 0.0:
+            continue  # out of the lane, or beside or behind the rear axle: not ahead
+        gap = body_gap(mine, corners(b.x, b.y, b.yaw))
+        if gap < best:
+            best = gap
+            best_v = max(0.0, b.v * math.cos(b.yaw - path.pose(pr.s).heading))
+    return best, best_v
 
 
-def must_brake(v: float, gap: float, p: AebParams = AebParams()) -> bool:
-    """Whether a car at speed v can no longer stop short of a body `gap` ahead."""
-    return gap < v * v / (2.0 * p.decel) + p.margin
+def must_brake(v: float, gap: float, v_other: float = 0.0, p: AebParams = AebParams()) -> bool:
+    """Whether a car at speed v, braking at `decel`, can no longer stay behind a body `gap`
+    ahead that goes on at `v_other` along the lane (the worst case: it stops no faster)."""
+    closing = max(0.0, v * v - v_other * v_other) / (2.0 * p.decel)
+    return gap < closing + p.margin

@@ -230,11 +230,13 @@ class AgentCore:
     # --- helpers --------------------------------------------------------------------
     def _obstacle_ahead(self, now_ns: int) -> bool:
         """The AEB: a body in the lane ahead nearer than this car can stop in."""
-        if not self.scene or not self.track.path:
+        pose = self.pose
+        if not self.scene or not self.track.path or pose is None:
             return False
-        gap = aeb.gap_ahead(self.map.paths[self.track.path], self.track.s, self.scene,
-                            f"car{self.car_id}", now_ns, self.aeb_params)
-        return aeb.must_brake(self.wheel_speed, gap, self.aeb_params)
+        me = BodyState(f"car{self.car_id}", pose.capture_ns, pose.x, pose.y, _yaw(pose))
+        gap, v_other = aeb.obstacle_ahead(self.map.paths[self.track.path], self.track.s, me,
+                                          self.scene, now_ns, self.aeb_params)
+        return aeb.must_brake(self.wheel_speed, gap, v_other, self.aeb_params)
 
     def _steer_along_path(self, now_ns: int) -> float:
         """Match the pose to the reference's path and compute the steering angle.
@@ -248,8 +250,7 @@ class AgentCore:
             return 0.0
         path: Path = self.map.paths[path_id]
         pose = self.pose
-        yaw = math.atan2(2.0 * (pose.qw * pose.qz + pose.qx * pose.qy),
-                         1.0 - 2.0 * (pose.qy * pose.qy + pose.qz * pose.qz))
+        yaw = _yaw(pose)
         ahead = self.wheel_speed * max(0.0, (now_ns - pose.capture_ns) / 1e9)
         x, y = pose.x + ahead * math.cos(yaw), pose.y + ahead * math.sin(yaw)
         hint = self._proj.s if self._proj is not None and self.track.path == path_id else None
@@ -326,3 +327,9 @@ def _take(core: AgentCore, msg: can.Message, vesc_id: int, now_ns: int) -> bool:
     if frame.name == "VESC_STATUS" and frame.node == vesc_id:
         core.on_status(frame.signals["ERPM"], now_ns)
     return True
+
+
+def _yaw(pose: MocapPose) -> float:
+    """Heading of a pose, from its unit quaternion."""
+    return math.atan2(2.0 * (pose.qw * pose.qz + pose.qx * pose.qy),
+                      1.0 - 2.0 * (pose.qy * pose.qy + pose.qz * pose.qz))
