@@ -7,16 +7,21 @@ planner reasons about its front bumper (`front_offset` ahead), as the safety con
 Modes:
   staged   at rest before its start; nothing to send (the agent holds it)
   release  constant acceleration from rest to its entry speed, then cruise, so that it enters
-           its first zone at `release_s` (one cubic, extrapolated at its final speed)
+           its first zone at `release_s` (one cubic, extrapolated at its final speed); behind
+           a car that has stopped it turns to cruise
   cruise   IDM behind its leader outside zones
   zone     following its coordinator's plan (optimal controller)
   baseline the zone's yield/stop controller (baseline controller)
-  fallback no feasible plan: stop before the zone entry, then retry from rest
-  yield    its plan was broken by an uncontrolled car (a human driver) inside the zone: IDM,
+  fallback no feasible plan: stop before the zone entry (short of the car ahead), then retry
+           from rest
+  yield    its plan was broken inside the zone — by an uncontrolled car (a human driver, a
+           failed car), by a stopped car ahead, or by falling `PLAN_DEVIATION_M` off it: IDM,
            holding short of each conflict point an uncontrolled car with priority may reach
            first, and itself an uncontrolled occupant of the zone until it exits
   parked   done with its passes: IDM to a stop at its park point
   human    not ours: a human drives it; the mainframe only tracks it
+  failed   its agent is gone (liveliness): tracked as an obstacle until the agent is back,
+           then handed back from where it stands (`rejoin`)
 At `plan_ahead_m` before a zone entry (front bumper) it asks for a plan with the entry time it
 will keep by holding its speed; if there is none it has room to stop before the entry. A plan
 that an update of an uncontrolled car breaks (`broken`) is asked for again before the entry.
@@ -140,7 +145,7 @@ class CavParams:
     vmax: float = 0.5
     baseline_range: float = 2.0  # [m] the baseline controls from this far before the entry
     ref_valid_s: float = 1.0  # [s] a reference is stale after this (mainframe or link gone)
-    renew_s: float = 0.1  # [s] a standing reference is sent again this often (4 may be lost)
+    renew_s: float = 0.1  # [s] a standing reference is sent again this often (9 may be lost)
     speed_period_s: float = 0.05  # [s] speed set-points at 20 Hz
     step_s: float = 0.019  # [s] the mode machine at 50 Hz: every other pose at 100 Hz
     retry_s: float = 0.5  # [s] between plan attempts in fallback
@@ -221,7 +226,8 @@ class CavCore:
         self.v = self._speed.speed()
 
     def rejoin(self, now_ns: int) -> None:
-        """Back under control after its agent failed (`World.hand_back` says why so)."""
+        """Back under control after its agent failed, from where it stands: inside its zone it
+        yields, just before it starts from rest on a new plan, elsewhere it cruises."""
         self.plan = self._queued = self._current = None
         self._v_cmd = 0.0
         self.agent_gone = self.agent_back = False

@@ -124,9 +124,11 @@ class Mainframe:
         if not alive:
             log.warning("car %s: its agent is gone", car)
             cav.agent_gone = True
-        elif cav.mode == "failed" or cav.agent_gone:
+        elif cav.mode == "failed":
             log.warning("car %s: its agent is back", car)
             cav.agent_back = True
+        else:  # back before its thread saw it gone (or before its start): nothing happened
+            cav.agent_gone = False
 
     def _on_truth(self, msg: TruthPose) -> None:
         if msg.body.startswith("car"):  # a drone over a car is not a collision
@@ -237,8 +239,9 @@ class Mainframe:
                                 time.time_ns(), cav.v))
         self.world.take_over(cav, "failed")
         logged = self._log_events(cav, logged)
-        self.human_thread(cav, stop, until=lambda: cav.agent_back)
-        if cav.agent_back:
+        back = lambda: cav.agent_back or not cav.agent_gone  # noqa: E731 — token came back
+        self.human_thread(cav, stop, until=back)
+        if back():
             self.world.hand_back(cav, time.time_ns())
             log.warning("car %s: handed back (%s)", cav.id, cav.mode)
         return logged

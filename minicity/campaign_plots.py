@@ -39,7 +39,8 @@ def heat_maps(report: dict[str, Any], out: Path) -> list[Path]:
             ax.imshow(grid, cmap=cmap, origin="lower", aspect="auto")
             for (i, j), value in np.ndenumerate(grid):
                 text = "-" if np.isnan(value) else f"{value:.3g}"
-                ax.text(j, i, text, ha="center", va="center", fontsize=8)
+                ax.text(j, i, text, ha="center", va="center", fontsize=8,
+                        bbox={"facecolor": "white", "alpha": 0.7, "linewidth": 0, "pad": 1.5})
             ax.set_xticks(range(len(delays)), [f"{d:g}" for d in delays])
             ax.set_yticks(range(len(losses)), [f"{p:g}" for p in losses])
             ax.set_xlabel("delay [ms]")
