@@ -112,10 +112,22 @@ class World:
         if not -HORIZON_M <= s <= zp.length + cav.params.length + self.scenario.safety.gamma:
             return None
         uncontrolled = cav.mode in ("human", "failed")
-        since = 0.0 if uncontrolled else (cav.yield_since_ns - self.epoch_ns) / NS
+        since = 0.0 if uncontrolled else self._yield_priority(cav)
         return Occupant(cav.id, cav.path_id, s, max(cav.v, 0.0),
                         (cav.pose_ns - self.epoch_ns) / NS, cav.params.length, since,
                         human=uncontrolled)
+
+    def _yield_priority(self, cav: CavCore) -> float:
+        """[s] when `cav` began to yield — or, if earlier, when a yielder queued behind it in
+        its lane did: a car that blocks a yielder with priority has that priority, else the
+        two could wait for each other through a third (it holds for the third, the third for
+        the one behind it)."""
+        since = cav.yield_since_ns
+        for other in self.cavs.values():
+            if (other is not cav and other.mode == "yield" and other.path_id == cav.path_id
+                    and 0.0 < cav.path.delta(other.s, cav.s) < LOOK_AHEAD):
+                since = min(since, other.yield_since_ns)
+        return (since - self.epoch_ns) / NS
 
     def track(self, human: CavCore) -> None:
         """Update a human car's occupancy of every zone on its path; flag broken plans."""

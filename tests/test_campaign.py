@@ -29,7 +29,8 @@ def test_burst_cells_keep_the_mean_loss_and_the_burst_length():
     assert ge.p_bad_good == pytest.approx(0.25)
     assert ge.p_good_bad / (ge.p_good_bad + ge.p_bad_good) == pytest.approx(0.2)
     assert cell_rules(Cell(0.0, 0.0, 1.0), ["v2i", "mocap"], 0.0, 7) == []
-    assert {r.key for r in cell_rules(Cell(0.0, 0.1, 1.0), ["mocap"], 0.0, 7)} == {"mocap/*"}
+    assert {r.key for r in cell_rules(Cell(0.0, 0.1, 1.0), ["mocap"], 0.0, 7)} == {"mocap/*",
+                                                                         "scene/*"}
 
 
 def test_sim_campaign_over_delay_and_loss_is_safe_and_reports_every_cell(tmp_path):

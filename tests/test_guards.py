@@ -162,3 +162,18 @@ def test_the_scene_carries_each_bodys_speed_over_the_last_period():
     assert second.v == pytest.approx(0.4)
     (again,) = sb.message(H).bodies  # no new frame of it: as it was
     assert again.v == pytest.approx(0.4)
+
+
+def test_a_car_blocking_a_yielder_with_priority_takes_its_priority(world: World):
+    """Cars 1 and 2 share P2, 2 queued behind 1; 2 began to yield first. Car 1 must not hold
+    for a third car that holds for 2 — so 1 yields with 2's priority."""
+    lead, back = world.cavs["1"], world.cavs["2"]
+    z = lead.zones()[0]
+    for cav, s, since in ((lead, z.entry + 1.0, 8.12), (back, z.entry + 0.6, 8.10)):
+        cav.mode, cav.zone, cav._entered = "yield", z, True
+        cav.yield_since_ns = int(since * NS)
+        _put(cav, s, 0.0, 9.0)
+    assert world.occupant(lead, z.zone).since == pytest.approx(8.10)
+    assert world.occupant(back, z.zone).since == pytest.approx(8.10)
+    back.mode = "zone"  # not yielding (on its plan): its place in the order does not count
+    assert world.occupant(lead, z.zone).since == pytest.approx(8.12)
