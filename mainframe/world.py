@@ -124,8 +124,7 @@ class World:
         the one behind it)."""
         since = cav.yield_since_ns
         for other in self.cavs.values():
-            if (other is not cav and other.mode == "yield" and other.path_id == cav.path_id
-                    and 0.0 < cav.path.delta(other.s, cav.s) < LOOK_AHEAD):
+            if other is not cav and other.mode == "yield" and self._queued_behind(other.id, cav):
                 since = min(since, other.yield_since_ns)
         return (since - self.epoch_ns) / NS
 
@@ -195,7 +194,7 @@ class World:
         with self._zone_locks[zone]:
             rivals = [o for o in coord.occupants  # ties (one tick) broken by vehicle id
                       if o.vehicle != cav.id and (o.human or (o.since, o.vehicle) < (
-                          me.since, me.vehicle))]
+                          me.since, me.vehicle)) and not self._queued_behind(o.vehicle, cav)]
         sf = self.scenario.safety
         for con in sorted(z.conflicts_of(cav.path_id), key=lambda c: c.s_i):
             stop_at = con.s_i - sf.gamma - HOLD_BACK_M
@@ -208,9 +207,20 @@ class World:
                     return z.paths[cav.path_id].entry_s + stop_at
         return None
 
+    def _queued_behind(self, vehicle: str, cav: CavCore) -> bool:
+        """Whether `vehicle` follows `cav` in its lane: it can reach no point ahead of `cav`
+        first, so `cav` must not hold for it (it would wait for a car that waits for it)."""
+        other = self.cavs.get(vehicle)
+        return other is not None and self.leader_car(other)[1] is cav
+
     def leader(self, cav: CavCore) -> tuple[float, float]:
         """(net gap [m], leader speed [m/s]) of the nearest car ahead in `cav`'s lane."""
-        best, v_lead = math.inf, 0.0
+        gap, lead = self.leader_car(cav)
+        return gap, lead.v if lead is not None else 0.0
+
+    def leader_car(self, cav: CavCore) -> tuple[float, CavCore | None]:
+        """(net gap [m], the car) of the nearest car ahead in `cav`'s lane (inf, None)."""
+        best, lead = math.inf, None
         path = cav.path
         front = cav.s + cav.params.front_offset
         for other in self.cavs.values():
@@ -229,8 +239,8 @@ class World:
             gap = path.delta(front, s_other - REAR_OVERHANG) if path.closed else (
                 s_other - REAR_OVERHANG - front)
             if 0.0 <= gap + 0.05 and gap < best and gap < LOOK_AHEAD:
-                best, v_lead = max(gap, 0.0), other.v
-        return best, v_lead
+                best, lead = max(gap, 0.0), other
+        return best, lead
 
     def plan(self, zone: str, query: PlanQuery) -> tuple[PlanAnswer, float]:
         """Plan in-process under the zone's lock; (answer, compute time in µs)."""
