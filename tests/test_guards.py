@@ -177,3 +177,20 @@ def test_a_car_blocking_a_yielder_with_priority_takes_its_priority(world: World)
     assert world.occupant(back, z.zone).since == pytest.approx(8.10)
     back.mode = "zone"  # not yielding (on its plan): its place in the order does not count
     assert world.occupant(lead, z.zone).since == pytest.approx(8.12)
+
+
+def test_priority_passes_along_a_queue_that_shares_an_approach_lane():
+    """Intersection: car 2 (S→W) queued behind car 1 (S→N) on the south approach, 2 yielding
+    first. Car 1 takes 2's priority and never holds for 2 (which cannot pass it)."""
+    world = World(load_scenario("intersection"), epoch_ns=0)
+    front, back = world.cavs["1"], world.cavs["2"]
+    for cav, s, since in ((front, 6.43, 4.678), (back, 6.26, 4.658)):
+        cav.mode, cav.zone, cav._entered = "yield", cav.zones()[0], True
+        cav.yield_since_ns = int(since * NS)
+        _put(cav, s, 0.0, 30.0)
+    assert world.leader_car(back)[1] is front and world._queued_behind("2", front)
+    zone = front.zone.zone
+    assert world.occupant(front, zone).since == pytest.approx(4.658)
+    world.occupy(zone, back)
+    world.occupy(zone, front)
+    assert world.hold(zone, front) is None  # nobody else there: it goes
