@@ -13,7 +13,6 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import math
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -78,7 +77,7 @@ def _numbers(arg: str, text: str, low: float, high: float) -> list[float]:
     if not values:
         raise InputError(arg, "", "no values")
     for v in values:
-        if not (low <= v <= high) or math.isnan(v):
+        if not low <= v <= high:  # NaN too
             raise InputError(arg, "", f"{v:g} is outside [{low:g}, {high:g}]")
     return values
 

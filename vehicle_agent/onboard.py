@@ -21,6 +21,7 @@ from typing import Literal
 import can
 
 from mainframe.roadmap import Path, Projection, RoadMap
+from mocap_bridge.observation import quaternion_yaw
 from schemas import canframes as cf
 from schemas.vehicle import (
     BodyState,
@@ -233,7 +234,8 @@ class AgentCore:
         pose = self.pose
         if not self.scene or not self.track.path or pose is None:
             return False
-        me = BodyState(f"car{self.car_id}", pose.capture_ns, pose.x, pose.y, _yaw(pose))
+        yaw = quaternion_yaw(pose.qx, pose.qy, pose.qz, pose.qw)
+        me = BodyState(f"car{self.car_id}", pose.capture_ns, pose.x, pose.y, yaw)
         gap, v_other = aeb.obstacle_ahead(self.map.paths[self.track.path], self.track.s, me,
                                           self.scene, now_ns, self.aeb_params)
         return aeb.must_brake(self.wheel_speed, gap, v_other, self.aeb_params)
@@ -250,7 +252,7 @@ class AgentCore:
             return 0.0
         path: Path = self.map.paths[path_id]
         pose = self.pose
-        yaw = _yaw(pose)
+        yaw = quaternion_yaw(pose.qx, pose.qy, pose.qz, pose.qw)
         ahead = self.wheel_speed * max(0.0, (now_ns - pose.capture_ns) / 1e9)
         x, y = pose.x + ahead * math.cos(yaw), pose.y + ahead * math.sin(yaw)
         hint = self._proj.s if self._proj is not None and self.track.path == path_id else None
@@ -328,8 +330,3 @@ def _take(core: AgentCore, msg: can.Message, vesc_id: int, now_ns: int) -> bool:
         core.on_status(frame.signals["ERPM"], now_ns)
     return True
 
-
-def _yaw(pose: MocapPose) -> float:
-    """Heading of a pose, from its unit quaternion."""
-    return math.atan2(2.0 * (pose.qw * pose.qz + pose.qx * pose.qy),
-                      1.0 - 2.0 * (pose.qy * pose.qy + pose.qz * pose.qz))
