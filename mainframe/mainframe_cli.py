@@ -29,6 +29,7 @@ from mainframe.messages import answer_message, event_message, reference_message
 from mainframe.monitor import SafetyMonitor
 from mainframe.scenario import DroneSpec, Scenario, load_scenario
 from mainframe.world import World
+from minicity.clock import ClockSample
 from minicity.config import add_link_args, link_config
 from minicity.errors import LinkError
 from minicity.link import Link, Publisher
@@ -52,6 +53,7 @@ from vehicle_agent.aerial_client import DroneClient
 log = logging.getLogger("minicity.mainframe")
 POSE_STALE_NS = 500_000_000  # no pose for this long: stop renewing the car's reference
 MONITOR_PERIOD_S = 0.05
+CLOCK_PERIOD_S = 0.25
 HUMAN_PERIOD_NS = 50_000_000  # a human car's occupancy is updated at 20 Hz
 FUTURE_POSE_NS = 100_000_000  # a pose captured further ahead than this is not believed
 
@@ -329,6 +331,20 @@ class Mainframe:
             if self.stop_run.is_set():
                 return
 
+    def clock_thread(self, stop: threading.Event) -> None:
+        """Every host's clock offset at 4 Hz (the best of its processes' exchanges, the one
+        with the shortest round trip) into the safety monitor."""
+        while not stop.is_set() and not self.stop_run.is_set():
+            t = time.monotonic()
+            best: dict[str, ClockSample] = {}
+            for c in self.link.clocks(timeout_s=CLOCK_PERIOD_S):
+                if c.host not in best or c.rtt_ns < best[c.host].rtt_ns:
+                    best[c.host] = c
+            now = time.time_ns()
+            for host, c in best.items():
+                self.monitor.on_clock(host, c.offset_ns, now)
+            stop.wait(max(0.0, CLOCK_PERIOD_S - (time.monotonic() - t)))
+
     def _publish_status(self, now: int) -> None:
         world = self.world
         assert world is not None
@@ -341,7 +357,8 @@ class Mainframe:
         self.status.put(MainframeStatus(
             self.status.header(), self.run, (now - world.epoch_ns) / NS, dict(modes),
             dict(zones), plans, modes.get("parked", 0), cavs,
-            stopped=bool(self.stopped_reason), reason=self.stopped_reason))
+            stopped=bool(self.stopped_reason), reason=self.stopped_reason,
+            clock_offsets_ms={h: round(ms, 3) for h, ms in self.monitor.clock_ms.items()}))
 
 
 def run(args: argparse.Namespace) -> int:
@@ -362,6 +379,8 @@ def run(args: argparse.Namespace) -> int:
             name=f"cav-{cid}", daemon=True) for cid, cav in mf.world.cavs.items()]
         threads += [threading.Thread(target=mf.mission_thread, args=(d, stop), daemon=True,
                                      name=f"drone-{d.id}") for d in scenario.spec.drones]
+        threads.append(threading.Thread(target=mf.clock_thread, args=(stop,), daemon=True,
+                                        name="clocks"))
         if mf.world.baselines:
             threads.append(threading.Thread(target=mf.baseline_thread, args=(stop,),
                                             daemon=True))

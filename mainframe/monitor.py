@@ -1,8 +1,9 @@
 """The mainframe's safety monitor: true separation between car bodies, tracking error, pose age.
 
 A collision stops the run at once; a sustained breach stops it after its hold time, so that one
-spike does not (tracking error > 0.15 m for 1 s, pose age > 0.5 s for 2 s). Pure: the process
-feeds it what arrives and asks `check(now)`.
+spike does not (tracking error > 0.15 m for 1 s, pose age > 0.5 s for 2 s, a host's clock more
+than 50 ms off the mainframe's for 1 s: stamps then lie, and every age check with them).
+Pure: the process feeds it what arrives and asks `check(now)`.
 """
 
 from __future__ import annotations
@@ -21,6 +22,8 @@ class MonitorParams:
     tracking_hold_s: float = 1.0
     pose_age_limit_s: float = 0.5
     pose_age_hold_s: float = 2.0
+    clock_limit_ms: float = 50.0
+    clock_hold_s: float = 1.0
 
 
 @dataclass(slots=True)
@@ -29,6 +32,9 @@ class SafetyMonitor:
     bodies: dict[str, tuple[int, float, float, float]] = field(default_factory=dict)
     tracking: dict[str, float] = field(default_factory=dict)  # car → |lateral error| [m]
     min_gap: float = math.inf
+    clock_ms: dict[str, float] = field(default_factory=dict)  # host → latest offset [ms]
+    clock_worst_ms: dict[str, float] = field(default_factory=dict)  # host → largest |offset|
+    _clock_since: dict[str, int] = field(default_factory=dict)
     _tracking_since: dict[str, int] = field(default_factory=dict)
     _stale_since: dict[str, int] = field(default_factory=dict)
 
@@ -41,6 +47,16 @@ class SafetyMonitor:
             self._tracking_since.setdefault(car, now_ns)
         else:
             self._tracking_since.pop(car, None)
+
+    def on_clock(self, host: str, offset_ns: int, now_ns: int) -> None:
+        """A host's clock offset from the mainframe's (minicity.clock)."""
+        ms = offset_ns / 1e6
+        self.clock_ms[host] = ms
+        self.clock_worst_ms[host] = max(self.clock_worst_ms.get(host, 0.0), abs(ms))
+        if abs(ms) > self.params.clock_limit_ms:
+            self._clock_since.setdefault(host, now_ns)
+        else:
+            self._clock_since.pop(host, None)
 
     def check(self, now_ns: int, cars: list[str]) -> str | None:
         """Why the run must stop now, or None."""
@@ -59,6 +75,10 @@ class SafetyMonitor:
             if now_ns - since >= p.tracking_hold_s * NS:
                 return (f"car {car}: tracking error {self.tracking[car]:.2f} m over "
                         f"{p.tracking_limit_m} m for {p.tracking_hold_s} s")
+        for host, since in list(self._clock_since.items()):  # another thread adds to it
+            if now_ns - since >= p.clock_hold_s * NS:
+                return (f"host {host}: clock {self.clock_ms[host]:+.1f} ms off the mainframe's, "
+                        f"over {p.clock_limit_ms:g} ms for {p.clock_hold_s:g} s")
         for car in cars:
             seen = self.bodies.get(car)
             age = (now_ns - seen[0]) / NS if seen else math.inf

@@ -25,8 +25,16 @@ from mainframe.scenario import Scenario
 from mocap_bridge.observation import quaternion_yaw
 from schemas import codec
 from schemas.aerial import CommandResult
-from schemas.keys import DRONE_RESULT, MOCAP, RUN_CONTROL, TRUTH, ZONE_EVENT, Keys
-from schemas.mainframe import RunControl, ZoneEvent
+from schemas.keys import (
+    DRONE_RESULT,
+    MAINFRAME_STATUS,
+    MOCAP,
+    RUN_CONTROL,
+    TRUTH,
+    ZONE_EVENT,
+    Keys,
+)
+from schemas.mainframe import MainframeStatus, RunControl, ZoneEvent
 from schemas.vehicle import MocapPose, TruthPose
 from vehicle_agent.bodies import FRONT_OFFSET, body_gap, corners
 from vehicle_agent.car import LAB_CAR
@@ -50,6 +58,7 @@ class RunLog:
     epoch_ns: int = 0  # the run's t = 0, from the runner's start message
     faults: list[tuple[int, str]] = field(default_factory=list)  # process faults injected
     drone_results: list[CommandResult] = field(default_factory=list)
+    clock_ms: dict[str, float] = field(default_factory=dict)  # host → largest |clock offset|
 
 
 def read_log(path: str | Path, prefix: str, t_from: int = 0, t_to: int = 1 << 62) -> RunLog:
@@ -79,6 +88,10 @@ def read_log(path: str | Path, prefix: str, t_from: int = 0, t_to: int = 1 << 62
                     log.events.append(codec.decode(message.data, ZoneEvent))
                 elif topic is DRONE_RESULT:
                     log.drone_results.append(codec.decode(message.data, CommandResult))
+                elif topic is MAINFRAME_STATUS:
+                    st = codec.decode(message.data, MainframeStatus)
+                    for host, ms in st.clock_offsets_ms.items():
+                        log.clock_ms[host] = max(log.clock_ms.get(host, 0.0), abs(ms))
                 elif topic is RUN_CONTROL:
                     run = codec.decode(message.data, RunControl)
                     if run.command == "start":
@@ -253,6 +266,8 @@ def compute(scenario: Scenario, log: RunLog, mode: str, seed: int) -> dict[str, 
         out["delivery"] = delivery(log)
     if log.faults:
         out["process_faults"] = process_faults(log)
+    if log.clock_ms:  # hil: how far each host's clock was off the mainframe's, at most
+        out["clock_offsets_ms"] = {h: round(ms, 3) for h, ms in sorted(log.clock_ms.items())}
     return out
 
 

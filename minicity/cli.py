@@ -31,6 +31,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "run": ("minicity.runner", "run a scenario end to end (hil: every part a process; sim)"),
     "campaign": ("minicity.campaign", "a fault campaign: a scenario over a delay × loss grid"),
     "secure": ("minicity.security", "credentials and access control for a lab's processes"),
+    "deploy": ("minicity.deploy", "a run over several hosts: their commands, or run in netns"),
     "plan": ("mainframe.plan_cli", "plan minimal exit times for requests in a JSONL file"),
     "map": ("mainframe.map_cli", "inspect and draw road maps"),
     "mocap": ("mocap_bridge.cli", "motion-capture bridge: emulated, real (motioncapture) or mixed"),

@@ -21,6 +21,7 @@ from typing import Any, Generic, TypeVar
 import msgspec
 import zenoh
 
+from minicity.clock import ClockSample, read_clocks, serve_clock
 from minicity.config import LinkConfig
 from minicity.errors import LinkError
 from minicity.faults import FaultChannel, FaultEngine, check_rule
@@ -29,7 +30,7 @@ from minicity.scheduler import Scheduler
 from schemas import codec
 from schemas.admin import FaultRuleSet, LinkQuery, LinkReport, SubscriptionStats
 from schemas.header import Header
-from schemas.keys import ALIVE, FAULT_RULES, LINK_REPORT, Keys, Service, Topic, check_chunk
+from schemas.keys import ALIVE, CLOCK, FAULT_RULES, LINK_REPORT, Keys, Service, Topic, check_chunk
 
 T = TypeVar("T")
 Q = TypeVar("Q")
@@ -300,6 +301,8 @@ class Link:
         except zenoh.ZError as exc:
             raise LinkError(f"cannot open Zenoh session ({config.mode}): {exc}") from None
         self._token: Closable | None = None
+        self._closeables.append(Closable(serve_clock(  # every process: its host's clock
+            self.session, self.keys.key(CLOCK, kind=kind, id=id), self.node)))
         if follow_faults:
             self.subscribe(FAULT_RULES, self._on_rules, apply_faults=False)
             self.serve(LINK_REPORT, self._report, kind=kind, id=id)
@@ -436,6 +439,10 @@ class Link:
         if not replies:
             raise LinkError(f"no reply from {self.keys.expr(service, **params)} in {timeout_s} s")
         return replies[0]
+
+    def clocks(self, timeout_s: float = 0.25) -> list[ClockSample]:
+        """How far ahead of this process's clock every other process's host is."""
+        return read_clocks(self.session, self.keys.expr(CLOCK), timeout_s)
 
     # --- liveliness ------------------------------------------------------------------
     def alive(self, kind: str | None = None, timeout_s: float = 1.0) -> set[tuple[str, str]]:

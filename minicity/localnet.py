@@ -15,6 +15,7 @@ from typing import Literal
 import msgspec
 
 from minicity.config import LinkConfig, link_env, load_file
+from minicity.deployment import Site, site_of
 from minicity.errors import LinkError
 from minicity.link import Link
 from minicity.supervisor import Child, ProcessGroup, minicity_argv
@@ -35,18 +36,23 @@ class LocalNet:
     core between them, 30 idle clients 18 % — while a hop through the router adds ~0.08 ms.
     A context manager: entering starts the router and waits until it is alive; leaving stops
     every process spawned through it. With `join`, no router is started: the processes join
-    the one already listening there (a lab's, or a test's).
+    the one already listening there (a lab's, or a test's). With `sites` (a deployment), one
+    router per site, each process started on its site (`start`) as a client of that router.
     """
 
     def __init__(self, log_dir: str | Path | None = None, prefix: str | None = None,
                  mode: Literal["client", "peer"] = "client", join: str | None = None,
                  endpoint: str | None = None,
-                 credentials: dict[str, Path] | None = None) -> None:
+                 credentials: dict[str, Path] | None = None,
+                 sites: list[Site] | None = None) -> None:
         """`credentials` (user → link config file, from `minicity.security.write_lab` for
         `endpoint`): the router runs with its access control, and every process started
         with `env_for` authenticates as itself."""
         self.joined = join is not None
-        self.endpoint = join or endpoint or f"tcp/127.0.0.1:{free_port()}"
+        self.sites = sites or []
+        home = site_of(self.sites, "runner", "main") if self.sites else None
+        self.endpoint = (home.endpoint if home else None) or join or endpoint \
+            or f"tcp/127.0.0.1:{free_port()}"
         self.credentials = credentials or {}
         self.prefix = prefix or f"t{uuid.uuid4().hex[:10]}"
         listen = [] if mode == "client" else ["tcp/127.0.0.1:0"]
@@ -61,9 +67,15 @@ class LocalNet:
         """For short-lived tools: a client of the router sees everyone at once."""
         return self.config_for("tool", "ops")
 
+    def site(self, kind: str, id_: str) -> Site | None:
+        """Where `kind/id` runs in a deployment (None: on this machine's router)."""
+        return site_of(self.sites, kind, id_) if self.sites else None
+
     def config_for(self, kind: str, id_: str) -> LinkConfig:
-        """A client of the router, authenticated as `kind-id` on a secured network."""
-        cfg = msgspec.structs.replace(self.config, mode="client", listen=[])
+        """A client of its router, authenticated as `kind-id` on a secured network."""
+        site = self.site(kind, id_)
+        cfg = msgspec.structs.replace(self.config, mode="client", listen=[],
+                                      connect=[site.endpoint] if site else self.config.connect)
         path = self.credentials.get(f"{kind}-{id_}")
         return cfg if path is None else msgspec.structs.replace(
             cfg, zenoh=load_file(path, LinkConfig).zenoh)
@@ -71,9 +83,22 @@ class LocalNet:
     def env_for(self, kind: str, id_: str) -> dict[str, str]:
         """The environment that makes a child join as `kind-id` (its own credentials)."""
         path = self.credentials.get(f"{kind}-{id_}")
-        return {} if path is None else {"MINICITY_LINK_CONFIG": str(path)}
+        site = self.site(kind, id_)
+        env = {"MINICITY_MODE": "client", "MINICITY_CONNECT": site.endpoint,
+               "MINICITY_LISTEN": "", **site.env} if site else {}
+        return env if path is None else {**env, "MINICITY_LINK_CONFIG": str(path)}
+
+    def start(self, group: ProcessGroup, name: str, kind: str, id_: str, *args: str,
+              expected_exit: bool = False) -> Child:
+        """Start `minicity ARGS…` as process `kind/id`, on its site, in `group`."""
+        site = self.site(kind, id_)
+        argv = [*(site.launch if site else ()), *minicity_argv(*args)]
+        return group.spawn(name, argv, env=self.env_for(kind, id_),
+                           expected_exit=expected_exit)
 
     def __enter__(self) -> LocalNet:
+        if self.sites:
+            return self._start_sites()
         if self.joined:
             with Link(self.client_config, "cli", "localnet", follow_faults=False):
                 return self  # a client fails to open unless the router is there
@@ -96,6 +121,33 @@ class LocalNet:
             time.sleep(0.05)
         self.group.stop()
         raise LinkError("router did not come up in 15 s")
+
+    def _start_sites(self) -> LocalNet:
+        """A router per site, the first one the lab's core, the others connected to it."""
+        core = self.sites[0].endpoint
+        routers = []
+        for s in self.sites:
+            upstream = ["--connect", core] if s.endpoint != core else []
+            routers.append(self.group.spawn(
+                f"router-{s.name}", [*s.launch, *minicity_argv(
+                    "router", "--id", s.name, "--listen", s.endpoint, *upstream)],
+                env={"MINICITY_CONNECT": "", **s.env}))
+        want = {("router", s.name) for s in self.sites}
+        deadline = time.monotonic() + 20.0
+        while time.monotonic() < deadline:
+            for r in routers:
+                if r.returncode() is not None:
+                    self.group.stop()
+                    raise LinkError(f"{r.name} exited: {r.stderr_tail()}")
+            try:
+                with Link(self.config, "cli", "localnet", follow_faults=False) as link:
+                    if want <= link.alive(kind="router", timeout_s=0.5):
+                        return self
+            except LinkError:
+                pass  # not listening yet
+            time.sleep(0.1)
+        self.group.stop()
+        raise LinkError(f"the site routers did not all come up in 20 s: {sorted(want)}")
 
     def __exit__(self, *exc: object) -> None:
         self.group.__exit__(*exc)

@@ -17,13 +17,17 @@ import logging
 import signal
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+import msgspec
 
 from mainframe.plots import plot_all
 from mainframe.results import compute, read_log
 from mainframe.scenario import Scenario, load_scenario
 from mainframe.world import World
+from minicity.deployment import Site
 from minicity.errors import InputError, MinicityError
 from minicity.faults import rule_under
 from minicity.link import Link
@@ -33,7 +37,7 @@ from minicity.process_faults import ProcessFaultSchedule
 from minicity.security import private_lab
 from minicity.shell import setup_logging
 from minicity.sim import EPOCH_NS, Sim
-from minicity.supervisor import Child, ProcessGroup, minicity_argv
+from minicity.supervisor import Child, ProcessGroup
 from schemas.admin import FaultRuleSet
 from schemas.keys import ESTOP, FAULT_RULES, MAINFRAME_STATUS, RUN_CONTROL, Keys
 from schemas.mainframe import MainframeStatus, RunControl
@@ -71,6 +75,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
                              "what its role may publish; files in DIR/logs/secure)")
     parser.add_argument("--credentials", metavar="DIR",
                         help="hil with --connect: the lab's files from `minicity secure`")
+    parser.add_argument("--sites", metavar="FILE",
+                        help="hil: the hosts of a deployment, as `minicity deploy` writes them "
+                             "(JSON); every process starts on its host, a router per host")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -83,9 +90,11 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     _raise_on_sigterm()
     try:
+        sites = _sites(args.sites) if args.sites else None
         report = experiment(scenario, seeds, out, args.mode, args.variant, args.connect,
                             args.prefix, plots=not args.no_plots,
-                            credentials=_credentials(args, scenario, out))
+                            credentials=None if sites else _credentials(args, scenario, out),
+                            sites=sites)
     except RunFailedError as exc:
         print(f"minicity run: {exc}", file=sys.stderr)
         return 1
@@ -96,6 +105,13 @@ def run(args: argparse.Namespace) -> int:
     print(f"\nwrote {out / 'results.json'}, {out / 'run.mcap'}"
           + ("" if args.no_plots else ", plots"))
     return 0
+
+
+def _sites(path: str) -> list[Site]:
+    try:
+        return msgspec.json.decode(Path(path).read_bytes(), type=list[Site])
+    except (OSError, msgspec.DecodeError) as exc:
+        raise InputError(path, "", f"not a sites file of `minicity deploy`: {exc}") from None
 
 
 def _credentials(args: argparse.Namespace, scenario: Scenario,
@@ -118,7 +134,8 @@ def experiment(scenario: Scenario, seeds: list[int], out: Path, mode: str,
                variant: str | None = None, connect: str | None = None,
                prefix: str = "minicity", plots: bool = True,
                keep_going: bool = False,
-               credentials: tuple[str, dict[str, Path]] | None = None) -> dict[str, Any]:
+               credentials: tuple[str, dict[str, Path]] | None = None,
+               sites: list[Site] | None = None, per_process: int = 1) -> dict[str, Any]:
     """Run `scenario` once per seed into `out` (run.mcap, results.json, plots) and return the
     report. A run stopped by the safety monitor raises RunFailedError, unless `keep_going`:
     then it is scored from its log like any other and named in the report's `stopped` list
@@ -130,7 +147,7 @@ def experiment(scenario: Scenario, seeds: list[int], out: Path, mode: str,
         windows = _run_sim(scenario, seeds, mcap, prefix)
     else:
         windows = _run_hil(scenario, seeds, out, mcap, variant, connect, prefix,
-                           stopped if keep_going else None, credentials)
+                           stopped if keep_going else None, credentials, sites, per_process)
     results = [compute(scenario, read_log(mcap, prefix, a, b), mode, seed)
                for seed, (a, b) in zip(seeds, windows, strict=True)]
     report = _aggregate(results)
@@ -177,7 +194,9 @@ def _run_sim(scenario: Scenario, seeds: list[int], mcap: Path,
 def _run_hil(scenario: Scenario, seeds: list[int], out: Path, mcap: Path,
              variant: str | None, connect: str | None, prefix: str,
              stopped: list[str] | None = None,
-             credentials: tuple[str, dict[str, Path]] | None = None) -> list[tuple[int, int]]:
+             credentials: tuple[str, dict[str, Path]] | None = None,
+             sites: list[Site] | None = None,
+             per_process: int = 1) -> list[tuple[int, int]]:
     """Every run in turn; a run the safety monitor stops raises, or with `stopped` given is
     noted there (its reason) and the next run goes on."""
     for v in scenario.spec.vehicles:  # a physical car's bus must be there: fail fast
@@ -187,9 +206,9 @@ def _run_hil(scenario: Scenario, seeds: list[int], out: Path, mcap: Path,
     logs = out / "logs"
     endpoint, files = credentials or (None, None)
     with LocalNet(logs, prefix=prefix, join=connect, endpoint=endpoint,
-                  credentials=files) as net:
-        recorder = net.spawn("recorder", "record", str(mcap), "--id", "rec", expected_exit=False,
-                             env=net.env_for("recorder", "rec"))
+                  credentials=files, sites=sites) as net:
+        recorder = net.start(net.group, "recorder", "recorder", "rec", "record", str(mcap),
+                             "--id", "rec")
         with Link(net.config_for("runner", "main"), "runner", "main",
                   follow_faults=False) as link:
             _wait_alive(link, {("recorder", "rec")}, [recorder], 20)
@@ -197,7 +216,7 @@ def _run_hil(scenario: Scenario, seeds: list[int], out: Path, mcap: Path,
                 t_from = time.time_ns()
                 try:
                     windows.append(_hil_run(net, link, scenario, k + 1, seed, logs, variant,
-                                            len(seeds)))
+                                            len(seeds), per_process))
                 except RunFailedError as exc:
                     if stopped is None or not exc.safety_stop:
                         raise
@@ -210,50 +229,15 @@ def _run_hil(scenario: Scenario, seeds: list[int], out: Path, mcap: Path,
 
 
 def _hil_run(net: LocalNet, link: Link, scenario: Scenario, k: int, seed: int, logs: Path,
-             variant: str | None, total: int) -> tuple[int, int]:
-    spec = scenario.spec
+             variant: str | None, total: int, per_process: int = 1) -> tuple[int, int]:
     world = World(scenario, 0)  # where each car waits (the mainframe computes the same)
     mocap_cfg = logs / f"mocap-run{k}.json"
     mocap_cfg.write_text(json.dumps(mocap_config(scenario, seed)))
     t_from = time.time_ns()
     with ProcessGroup(logs / f"run{k}", env=net.env) as group:
-        want = {("mocap", "mocap"), ("mainframe", "main")}
-        children = [group.spawn("mocap", minicity_argv("mocap", str(mocap_cfg), "--id", "mocap"),
-                                env=net.env_for("mocap", "mocap"))]
-        for i, v in enumerate(spec.vehicles):
-            cav = world.cavs[v.id]
-            if not v.physical:
-                children.append(group.spawn(f"emulator{v.id}", minicity_argv(
-                    "emulator", "--car", v.id, "--map", scenario.road.source, "--path", v.path,
-                    "--s", f"{cav.stage_s:.6f}", "--seed", str(seed * 1000 + i)),
-                    env=net.env_for("emulator", v.id)))
-                want.add(("emulator", v.id))
-            bus = ["--can-interface", v.can_interface, "--can-channel", v.can_channel] \
-                if v.physical and v.can_interface and v.can_channel else []
-            seat = ["--station", f"st{v.id}"] if v.human else []
-            children.append(group.spawn(f"agent{v.id}", minicity_argv(
-                "agent", "--car", v.id, "--map", scenario.road.source, *bus, *seat),
-                env=net.env_for("agent", v.id)))
-            want.add(("agent", v.id))
-            if v.human:  # the scripted human at its station, pulling away at its start time
-                children.append(group.spawn(f"station{v.id}", minicity_argv(
-                    "drive", "--car", v.id, "--station", f"st{v.id}", "--map",
-                    scenario.road.source, "--input", "script", "--headless", "--path", v.path,
-                    "--seed", str(seed * 1000 + i), "--scenario", scenario.name,
-                    "--start-s", f"{(cav.start_ns - world.epoch_ns) / NS:.3f}",
-                    "--session-out", str(logs / f"session-run{k}-car{v.id}.mcap")),
-                    env=net.env_for("station", f"st{v.id}")))
-                want.add(("station", f"st{v.id}"))
-        for i, d in enumerate(spec.drones):
-            children.append(group.spawn(f"drone{d.id}", minicity_argv(
-                "drone-emulator", "--drone", d.id, "--x", str(d.x), "--y", str(d.y),
-                "--seed", str(seed * 1000 + 500 + i)), env=net.env_for("emulator", f"drone{d.id}")))
-            children.append(group.spawn(f"aerial{d.id}", minicity_argv(
-                "aerial-agent", "--drone", d.id), env=net.env_for("aerial", d.id)))
-            want |= {("emulator", f"drone{d.id}"), ("aerial", d.id)}
-        mf_args = ["--truth"] + (["--variant", variant] if variant else [])
-        children.append(group.spawn("mainframe", minicity_argv(
-            "mainframe", scenario.source, *mf_args), env=net.env_for("mainframe", "main")))
+        procs = run_processes(scenario, world, seed, mocap_cfg, logs, k, variant, per_process)
+        children = [net.start(group, p.name, p.kind, p.id, *p.args) for p in procs]
+        want = set().union(*(p.alive for p in procs))
         _wait_alive(link, want, children, 60)
         epoch = time.time_ns() + int((LEAD_S - world.first_start_s) * NS)
         control = link.publisher(RUN_CONTROL)
@@ -281,6 +265,74 @@ def _hil_run(net: LocalNet, link: Link, scenario: Scenario, k: int, seed: int, l
             schedule.resume_all()
             control.put(RunControl(control.header(), "stop", k, seed, epoch))
     return t_from, time.time_ns()
+
+
+@dataclass(frozen=True, slots=True)
+class Proc:
+    """One process of a run: its name in the logs, `kind/id` on the link (the first of `ids`
+    when it hosts several cars), its arguments."""
+
+    name: str
+    kind: str
+    id: str
+    args: tuple[str, ...]
+    ids: tuple[str, ...] = ()  # every id it answers as (a fleet host): (id,) when empty
+
+    @property
+    def alive(self) -> set[tuple[str, str]]:
+        """The liveliness tokens that say it is up."""
+        return {(self.kind, i) for i in self.ids or (self.id,)}
+
+
+def run_processes(scenario: Scenario, world: World, seed: int, mocap_cfg: Path, logs: Path,
+                  k: int, variant: str | None = None, per_process: int = 1) -> list[Proc]:
+    """Every process run `k` starts, the mainframe last (it sees the others come up).
+    `per_process` > 1 (the fleet benchmark) hosts that many virtual cars' agents in one
+    process, and their emulators in another."""
+    spec = scenario.spec
+    road = scenario.road.source
+    procs = [Proc("mocap", "mocap", "mocap", ("mocap", str(mocap_cfg), "--id", "mocap"))]
+    alone = [v for v in spec.vehicles if v.physical or v.human or per_process == 1]
+    for v in alone:
+        i = spec.vehicles.index(v)
+        cav = world.cavs[v.id]
+        if not v.physical:
+            procs.append(Proc(f"emulator{v.id}", "emulator", v.id, (
+                "emulator", "--car", v.id, "--map", road, "--path", v.path,
+                "--s", f"{cav.stage_s:.6f}", "--seed", str(seed * 1000 + i))))
+        bus = ("--can-interface", v.can_interface, "--can-channel", v.can_channel) \
+            if v.physical and v.can_interface and v.can_channel else ()
+        seat = ("--station", f"st{v.id}") if v.human else ()
+        procs.append(Proc(f"agent{v.id}", "agent", v.id,
+                          ("agent", "--car", v.id, "--map", road, *bus, *seat)))
+        if v.human:  # the scripted human at its station, pulling away at its start time
+            procs.append(Proc(f"station{v.id}", "station", f"st{v.id}", (
+                "drive", "--car", v.id, "--station", f"st{v.id}", "--map", road,
+                "--input", "script", "--headless", "--path", v.path,
+                "--seed", str(seed * 1000 + i), "--scenario", scenario.name,
+                "--start-s", f"{(cav.start_ns - world.epoch_ns) / NS:.3f}",
+                "--session-out", str(logs / f"session-run{k}-car{v.id}.mcap"))))
+    hosted = [v for v in spec.vehicles if v not in alone]
+    for j in range(0, len(hosted), per_process):
+        group = hosted[j:j + per_process]
+        ids = tuple(v.id for v in group)
+        name = f"{ids[0]}-{ids[-1]}"
+        procs.append(Proc(f"emulators{name}", "emulator", ids[0], (
+            "emulator", "--car", ",".join(ids), "--map", road,
+            "--path", ",".join(v.path for v in group),
+            "--s", ",".join(f"{world.cavs[v.id].stage_s:.6f}" for v in group),
+            "--seed", str(seed * 1000 + j)), ids))
+        procs.append(Proc(f"agents{name}", "agent", ids[0],
+                          ("agent", "--car", ",".join(ids), "--map", road), ids))
+    for i, d in enumerate(spec.drones):
+        procs.append(Proc(f"drone{d.id}", "emulator", f"drone{d.id}", (
+            "drone-emulator", "--drone", d.id, "--x", str(d.x), "--y", str(d.y),
+            "--seed", str(seed * 1000 + 500 + i))))
+        procs.append(Proc(f"aerial{d.id}", "aerial", d.id, ("aerial-agent", "--drone", d.id)))
+    mf_args = ("--truth", *(("--variant", variant) if variant else ()))
+    procs.append(Proc("mainframe", "mainframe", "main",
+                      ("mainframe", scenario.source, *mf_args)))
+    return procs
 
 
 def mocap_config(scenario: Scenario, seed: int) -> dict[str, Any]:
@@ -398,6 +450,12 @@ def _aggregate(results: list[dict[str, Any]]) -> dict[str, Any]:
         "runs": [{"seed": r["seed"], "summary": r["summary"],
                   **({"delivery": r["delivery"]} if "delivery" in r else {})} for r in results],
     }
+    clocks: dict[str, float] = {}
+    for r in results:
+        for host, ms in r.get("clock_offsets_ms", {}).items():
+            clocks[host] = max(clocks.get(host, 0.0), ms)
+    if clocks:
+        report["clock_offsets_ms"] = clocks
     if "delivery" in first:
         ds = [r["delivery"] for r in results]
         errors = [d["rendezvous_error_m"] for d in ds if d["rendezvous_error_m"] is not None]

@@ -77,6 +77,17 @@ class SubscriptionStats(msgspec.Struct):
     fault_dropped: int = 0
 
 
+class ClockQuery(msgspec.Struct):
+    """Ask a process for its clock: the reply's Zenoh (HLC) timestamp carries the reading."""
+
+
+class ClockReading(msgspec.Struct):
+    """Who answered a clock query, and on which host (the host's clock is what is compared)."""
+
+    node: str
+    host: str
+
+
 class LinkQuery(msgspec.Struct):
     """Ask a process for its link report (empty: everything)."""
 

@@ -135,6 +135,8 @@ STATION_STATUS = Topic("station/{station}/status", type=StationStatus,
 
 LINK_REPORT = Service("admin/link/{kind}/{id}", request=admin.LinkQuery, reply=admin.LinkReport)
 
+CLOCK = Service("admin/clock/{kind}/{id}", request=admin.ClockQuery, reply=admin.ClockReading)
+
 ALIVE = Token("alive/{kind}/{id}")
 
 TOPICS: tuple[Topic[Any], ...] = (
@@ -161,7 +163,7 @@ TOPICS: tuple[Topic[Any], ...] = (
 )
 PLAN = Service("coord/{zone}/plan", request=mainframe.PlanQueryMsg, reply=mainframe.PlanAnswerMsg)
 
-SERVICES: tuple[Service[Any, Any], ...] = (LINK_REPORT, PLAN)
+SERVICES: tuple[Service[Any, Any], ...] = (LINK_REPORT, CLOCK, PLAN)
 TOKENS: tuple[Token, ...] = (ALIVE,)
 
 

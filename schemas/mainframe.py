@@ -63,6 +63,7 @@ class MainframeStatus(msgspec.Struct):
     total: int
     stopped: bool = False
     reason: str = ""  # why the run was stopped (safety monitor)
+    clock_offsets_ms: dict[str, float] = {}  # host → its clock's lead over the mainframe's
 
 
 class RunControl(msgspec.Struct):

@@ -43,3 +43,15 @@ def test_a_stale_pose_must_last_two_seconds():
     reason = m.check(int(2.7 * S), ["1"])
     assert reason is not None and "no fresh pose" in reason
     assert SafetyMonitor().check(0, ["9"]) is None  # never seen: the clock starts now
+
+
+def test_a_clock_offset_must_last_a_second_and_either_sign_counts():
+    m = SafetyMonitor()
+    m.on_clock("cars", int(60e6), 0)
+    assert m.check(int(0.9 * S), []) is None
+    m.on_clock("cars", int(10e6), int(0.95 * S))  # back within 50 ms: the clock restarts
+    m.on_clock("cars", int(-70e6), int(1.0 * S))
+    assert m.check(int(1.9 * S), []) is None
+    reason = m.check(int(2.0 * S), [])
+    assert reason is not None and "host cars: clock -70.0 ms" in reason and "50 ms" in reason
+    assert m.clock_worst_ms == {"cars": 70.0}

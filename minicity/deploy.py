@@ -1,0 +1,131 @@
+"""`minicity deploy PLAN --print | --local-netns --out DIR`: a run spread over a lab's hosts.
+
+`--print` prints, per host of the plan (minicity/deployment.py), the exact commands that start
+its processes for a run: the site's router first (the first host's is the lab's core), then
+each process as a client of its own site's router, with its credentials where the host has
+them. `--local-netns` really runs the plan on this machine: every host a network namespace on
+a private bridge (minicity/netns.py, root only), a Python Zenoh router per site, the runner on
+its host starting every process on its own; the namespaces are removed at the end, also on
+error or Ctrl-C. DIR gets what `minicity run` writes, plus `deploy.json` (the hosts, their
+namespaces and routes).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shlex
+import signal
+import subprocess
+from pathlib import Path
+
+import msgspec
+
+from mainframe.scenario import Scenario
+from mainframe.world import World
+from minicity.deployment import (
+    DeployPlan,
+    check_placed,
+    load_plan,
+    plan_sites,
+    router_endpoint,
+    site_of,
+)
+from minicity.errors import InputError
+from minicity.netns import NetnsLab, check_usable, ip
+from minicity.runner import Proc, mocap_config, run_processes
+from minicity.shell import setup_logging
+from minicity.supervisor import minicity_argv
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("plan", help="deployment plan (YAML): hosts and what runs where")
+    what = parser.add_mutually_exclusive_group(required=True)
+    what.add_argument("--print", action="store_true", dest="print_",
+                      help="print per host the commands that start its processes")
+    what.add_argument("--local-netns", action="store_true",
+                      help="run the plan here, every host a network namespace (root)")
+    parser.add_argument("--out", help="--local-netns: directory of the run (as `minicity run`)")
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--runs", type=int, help="number of runs (default: the scenario's)")
+    parser.add_argument("--no-plots", action="store_true")
+
+
+def run(args: argparse.Namespace) -> int:
+    setup_logging()
+    plan, scenario = load_plan(args.plan)
+    procs = [(p.kind, p.id) for p in run_processes(scenario, World(scenario, 0), 0,
+                                                   Path("mocap.json"), Path("logs"), 1)]
+    check_placed(plan, args.plan, [("runner", "main"), ("recorder", "rec"), *procs])
+    if args.print_:
+        print(commands(plan, scenario, Path(args.out or "out/deploy"), args.seed))
+        return 0
+    if not args.out:
+        raise InputError("--out", "", "--local-netns needs --out DIR")
+    check_usable([h.address for h in plan.hosts], args.plan)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    hosts = {h.name: h.address for h in plan.hosts}
+    with NetnsLab(hosts) as lab:
+        sites = plan_sites(plan, {h: lab.launch(h) for h in hosts})
+        (out / "sites.json").write_bytes(msgspec.json.encode(sites))
+        (out / "deploy.json").write_text(json.dumps({
+            "plan": str(args.plan), "scenario": scenario.name,
+            "hosts": [{"name": h.name, "address": h.address, "router": router_endpoint(h),
+                       "namespace": lab.ns(h.name), "runs": h.runs,
+                       "routes": ip("-n", lab.ns(h.name), "route", "show").splitlines()}
+                      for h in plan.hosts]}, indent=2))
+        home = site_of(sites, "runner", "main")
+        assert home is not None  # load_plan placed every process
+        runner = [*home.launch, *minicity_argv(
+            "run", scenario.source, "--out", str(out), "--sites", str(out / "sites.json"),
+            "--prefix", plan.prefix, "--seed", str(args.seed),
+            *(["--runs", str(args.runs)] if args.runs else []),
+            *(["--no-plots"] if args.no_plots else []))]
+        child = subprocess.Popen(runner, env={**os.environ, **home.env})
+        try:
+            return child.wait()
+        except KeyboardInterrupt:  # the runner tears its processes down on SIGINT
+            child.send_signal(signal.SIGINT)
+            child.wait()
+            return 130
+
+
+def commands(plan: DeployPlan, scenario: Scenario, out: Path, seed: int) -> str:
+    """Per host, the shell commands that start its part of run 1."""
+    world = World(scenario, 0)
+    logs = out / "logs"
+    mocap_cfg = logs / "mocap-run1.json"
+    procs = run_processes(scenario, world, seed, mocap_cfg, logs, 1)
+    procs.insert(0, Proc("recorder", "recorder", "rec",
+                         ("record", str(out / "run.mcap"), "--id", "rec")))
+    sites = plan_sites(plan)
+    by_host: dict[str, list[str]] = {h.name: [] for h in plan.hosts}
+    for p in procs:
+        site = site_of(sites, p.kind, p.id)
+        assert site is not None  # load_plan placed every process
+        host = next(h for h in plan.hosts if h.name == site.name)
+        env = {"MINICITY_MODE": "client", "MINICITY_CONNECT": site.endpoint,
+               "MINICITY_PREFIX": plan.prefix, **site.env}
+        if host.credentials:
+            env["MINICITY_LINK_CONFIG"] = f"{host.credentials}/{p.kind}-{p.id}.yaml"
+        by_host[site.name].append(" ".join([*(f"{k}={shlex.quote(v)}" for k, v in env.items()),
+                                            "minicity", *map(shlex.quote, p.args)]))
+    core = router_endpoint(plan.hosts[0])
+    lines = [f"# {scenario.name} over {len(plan.hosts)} hosts: {len(procs)} processes, run 1 "
+             f"(seed {seed}). Start every router first (the core, {plan.hosts[0].name}, before "
+             "the others),",
+             f"# then each host's processes; write {mocap_cfg} on the mocap host with:",
+             f"#   {json.dumps(mocap_config(scenario, seed))}",
+             "# The runner starts the same commands itself on one machine (`minicity run`), "
+             "and on namespaces with `minicity deploy PLAN --local-netns`."]
+    for h in plan.hosts:
+        ep = router_endpoint(h)
+        upstream = [] if ep == core else ["--connect", core]
+        creds = [f"MINICITY_LINK_CONFIG={h.credentials}/router-{h.name}.yaml"] \
+            if h.credentials else []
+        lines += ["", f"## {h.name}  {h.address}  (router {ep})",
+                  " ".join([*creds, "minicity", "router", "--id", h.name, "--listen", ep,
+                            *upstream]), *by_host[h.name]]
+    return "\n".join(lines)
