@@ -11,16 +11,19 @@ out at 10 Hz; at exit the agent prints its timing as JSON.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import logging
 import statistics
 import threading
 import time
 from collections import deque
+from contextlib import ExitStack
 
 import can
 
 from mainframe.mapfile import load_map
+from mainframe.roadmap import RoadMap
 from minicity.config import add_link_args, link_config
 from minicity.errors import InputError
 from minicity.link import Link, Publisher
@@ -29,6 +32,7 @@ from minicity.shell import setup_logging, stop_event
 from schemas.keys import ESTOP, MANUAL, MOCAP, REFERENCE, SCENE, STATUS
 from schemas.vehicle import EStop, ManualCommand, MocapPose, MocapScene, Reference, VehicleStatus
 from vehicle_agent.bus import open_car_bus
+from vehicle_agent.fleet import car_ids, run_each
 from vehicle_agent.onboard import (
     AgentCore,
     AgentParams,
@@ -42,7 +46,8 @@ STATUS_PERIOD_NS = 100_000_000  # 10 Hz
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--car", required=True, help="car id (e.g. 7)")
+    parser.add_argument("--car", required=True,
+                        help="car id (e.g. 7); a fleet benchmark hosts several: 1,2,3")
     parser.add_argument("--map", required=True, help="map name or file")
     parser.add_argument("--body", help="mocap body name (default car<id>)")
     parser.add_argument("--rate", type=float, default=50.0, help="control rate [Hz], 50–100")
@@ -189,25 +194,35 @@ def run(args: argparse.Namespace) -> int:
     setup_logging()
     if not 1.0 <= args.rate <= 200.0:
         raise InputError("--rate", "", f"must be within 1–200 Hz, got {args.rate}")
+    cars = car_ids(args.car)
+    if len(cars) > 1 and (args.body or args.station or args.can_interface or args.can_channel):
+        raise InputError("--car", "", "several cars in one process take no --body, --station "
+                         "or CAN options (each car gets its own emulated bus)")
     road = load_map(args.map)
-    core = AgentCore(road, args.car, AgentParams(station=args.station))
     stop = stop_event()
-    bus = open_car_bus(args.car, args.can_interface, args.can_channel)
-    with bus, Link(link_config(args), "agent", args.car) as link:
-        shell = AgentShell(core, link, bus, args.vesc_id, args.rate)
-        notifier = can.Notifier(bus, [shell.on_frame], timeout=0.1)
-        try:
-            link.subscribe(MOCAP, shell.on_pose, body=args.body or f"car{args.car}")
-            link.subscribe(REFERENCE, shell.on_reference, car=args.car)
-            link.subscribe(MANUAL, shell.on_manual, car=args.car)
-            link.subscribe(ESTOP, shell.on_estop)
-            link.watch_alive(shell.on_mainframe, kind="mainframe")
-            link.subscribe(SCENE, shell.on_scene)
-            link.ready()
-            log.info("agent %s: %s on %s, map %s, %.0f Hz", args.car, link.node,
-                     bus.channel_info, road.name, args.rate)
-            shell.run(stop)
-        finally:
-            notifier.stop()
-        print(json.dumps({"agent": args.car, **shell.summary()}), flush=True)
+    with ExitStack() as stack:
+        shells = [_start(stack, road, car, args) for car in cars]
+        run_each([functools.partial(s.run, stop) for s in shells], stop)
+        for s in shells:
+            print(json.dumps({"agent": s.core.car_id, **s.summary()}), flush=True)
     return 0
+
+
+def _start(stack: ExitStack, road: RoadMap, car: str, args: argparse.Namespace) -> AgentShell:
+    """One car's agent: its bus, its link, its subscriptions; closed by `stack`."""
+    core = AgentCore(road, car, AgentParams(station=args.station))
+    bus = stack.enter_context(open_car_bus(car, args.can_interface, args.can_channel))
+    link = stack.enter_context(Link(link_config(args), "agent", car))
+    shell = AgentShell(core, link, bus, args.vesc_id, args.rate)
+    notifier = can.Notifier(bus, [shell.on_frame], timeout=0.1)
+    stack.callback(notifier.stop)
+    link.subscribe(MOCAP, shell.on_pose, body=args.body or f"car{car}")
+    link.subscribe(REFERENCE, shell.on_reference, car=car)
+    link.subscribe(MANUAL, shell.on_manual, car=car)
+    link.subscribe(ESTOP, shell.on_estop)
+    link.watch_alive(shell.on_mainframe, kind="mainframe")
+    link.subscribe(SCENE, shell.on_scene)
+    link.ready()
+    log.info("agent %s: %s on %s, map %s, %.0f Hz", car, link.node, bus.channel_info, road.name,
+             args.rate)
+    return shell

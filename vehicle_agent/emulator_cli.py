@@ -9,6 +9,7 @@ monitor and the recorder. It listens to nothing on Zenoh: it is hardware.
 from __future__ import annotations
 
 import argparse
+import functools
 import logging
 import math
 import random
@@ -26,6 +27,7 @@ from schemas.keys import TRUTH
 from schemas.vehicle import TruthPose
 from vehicle_agent.body import Body, BodyParams
 from vehicle_agent.bus import open_car_bus
+from vehicle_agent.fleet import car_ids, run_each
 from vehicle_agent.hardware import HardwareParams, VirtualCar
 from vehicle_agent.motor import Motor
 
@@ -33,11 +35,12 @@ log = logging.getLogger("minicity.emulator")
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--car", required=True, help="car id (e.g. 7)")
+    parser.add_argument("--car", required=True,
+                        help="car id (e.g. 7); a fleet benchmark hosts several: 1,2,3")
     parser.add_argument("--body", help="mocap body name (default car<id>)")
     parser.add_argument("--map", help="map name or file, to place the car with --path/--s")
     parser.add_argument("--path", help="start on this path of the map ...")
-    parser.add_argument("--s", type=float, default=0.0, help="... at this arc length [m]")
+    parser.add_argument("--s", default="0", help="... at this arc length [m] (one per car)")
     parser.add_argument("--x", type=float, default=0.0, help="start x [m] (without --path)")
     parser.add_argument("--y", type=float, default=0.0, help="start y [m]")
     parser.add_argument("--yaw", type=float, default=0.0, help="start heading [deg]")
@@ -56,41 +59,66 @@ def configure(parser: argparse.ArgumentParser) -> None:
     add_link_args(parser)
 
 
-def start_pose(args: argparse.Namespace) -> tuple[float, float, float]:
-    if args.path:
+def start_pose(args: argparse.Namespace, path: str | None,
+               s: float) -> tuple[float, float, float]:
+    if path:
         if not args.map:
             raise InputError("--path", "", "needs --map")
         road = load_map(args.map)
-        if args.path not in road.paths:
-            raise InputError("--path", "", f"no path {args.path!r} in map {road.name}")
-        pose = road.paths[args.path].pose(args.s)
+        if path not in road.paths:
+            raise InputError("--path", "", f"no path {path!r} in map {road.name}")
+        pose = road.paths[path].pose(s)
         return pose.x, pose.y, pose.heading
     return args.x, args.y, math.radians(args.yaw)
+
+
+def placements(args: argparse.Namespace) -> list[tuple[str, str | None, float]]:
+    """(car, path, s) per car of `--car 1,2,3 --path A,B,C --s 0,1.5,3` (one each: one car)."""
+    cars = car_ids(args.car)
+    paths = args.path.split(",") if args.path else [None] * len(cars)
+    try:
+        arcs = [float(x) for x in args.s.split(",")]
+    except ValueError:
+        raise InputError("--s", "", f"{args.s!r}: a number, or one per car") from None
+    if len(paths) != len(cars) or len(arcs) != len(cars):
+        raise InputError("--car", "", f"{len(cars)} cars need as many --path and --s values")
+    if len(cars) > 1 and (args.body or args.can_interface or args.can_channel):
+        raise InputError("--car", "", "several cars in one process take no --body or CAN "
+                         "options (each car gets its own emulated bus)")
+    return list(zip(cars, paths, arcs, strict=True))
 
 
 def run(args: argparse.Namespace) -> int:
     setup_logging()
     if args.physics_hz < 200:
         raise InputError("--physics-hz", "", f"must be ≥ 200, got {args.physics_hz}")
-    x, y, yaw = start_pose(args)
-    body_name = args.body or f"car{args.car}"
+    cars = [(car, start_pose(args, path, s)) for car, path, s in placements(args)]
+    stop = stop_event()
+    run_each([functools.partial(_run_car, car, pose, i, args, stop)
+              for i, (car, pose) in enumerate(cars)], stop)
+    return 0
+
+
+def _run_car(car_id: str, pose: tuple[float, float, float], i: int,
+             args: argparse.Namespace, stop: threading.Event) -> None:
+    """One car's hardware until `stop`: its bus, its link, its physics loop."""
+    x, y, yaw = pose
+    body_name = args.body or f"car{car_id}"
     bp = BodyParams()
     bp = BodyParams(speed_noise=bp.speed_noise * args.noise, yaw_noise=bp.yaw_noise * args.noise)
     car = VirtualCar(
         HardwareParams(vesc_id=args.vesc_id, status_hz=args.status_hz,
                        status4_hz=args.status4_hz, status5_hz=args.status5_hz),
         motor=Motor(),
-        body=Body(bp, x=x, y=y, yaw=yaw, rng=random.Random(args.seed)),
+        body=Body(bp, x=x, y=y, yaw=yaw, rng=random.Random(args.seed + i)),
     )
-    stop = stop_event()
-    bus = open_car_bus(args.car, args.can_interface, args.can_channel)
-    with bus, Link(link_config(args), "emulator", args.car) as link:
+    with open_car_bus(car_id, args.can_interface, args.can_channel) as bus, \
+            Link(link_config(args), "emulator", car_id) as link:
         truth = link.publisher(TRUTH, body=body_name)
         link.ready()
-        log.info("car %s hardware on %s, truth on %s", args.car, bus.channel_info, truth.key)
+        log.info("car %s hardware on %s, truth on %s", car_id, bus.channel_info, truth.key)
         _loop(car, bus, truth, body_name, args, stop)
-        log.info("car %s: %d frames taken, %d rejected", args.car, car.received, car.rejected)
-    return 0
+        log.info("car %s: %d frames taken, %d rejected", car_id, car.received, car.rejected)
 
 
 def _loop(car: VirtualCar, bus: can.BusABC, truth: Publisher[TruthPose], body_name: str,

@@ -25,6 +25,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "e2e": ("minicity.bench.e2e", "pose capture to motor command, N cars as processes"),
     "mocap": ("minicity.bench.mocap", "mocap bridge latency, rate and CPU with 60 bodies"),
     "aerial": ("minicity.bench.aerial", "Zenoh command → MAVLink setpoint latency, N drones"),
+    "fleet": ("minicity.bench.fleet", "50 cars + 10 drones in real time: deadlines, mocap, log"),
 }
 
 
