@@ -40,6 +40,7 @@ from mainframe.idm import IdmParams, acceleration
 from mainframe.roadmap import Path, RoadMap
 
 NS = 1_000_000_000
+STEP_PERIOD_NS = 20_000_000  # a CAV steps at most this often (50 Hz, as the agents control)
 Mode = Literal["staged", "release", "cruise", "zone", "baseline", "fallback", "yield", "parked",
                "human", "failed"]
 PLAN_DEVIATION_M = 0.15  # [m] a car this far behind or ahead of its zone plan has lost it

@@ -22,7 +22,7 @@ import time
 from collections import Counter
 from collections.abc import Callable
 
-from mainframe.cav import NS, CavCore, Event
+from mainframe.cav import NS, STEP_PERIOD_NS, CavCore, Event
 from mainframe.coordinator import PlanAnswer, PlanQuery
 from mainframe.delivery import DroneModel, rendezvous
 from mainframe.messages import answer_message, event_message, reference_message
@@ -30,7 +30,7 @@ from mainframe.monitor import SafetyMonitor
 from mainframe.scenario import DroneSpec, Scenario, load_scenario
 from mainframe.world import World
 from minicity.clock import ClockSample
-from minicity.config import add_link_args, link_config
+from minicity.config import LinkConfig, add_link_args, downsampled, link_config
 from minicity.errors import LinkError
 from minicity.link import Link, Publisher
 from minicity.shell import setup_logging, stop_event
@@ -45,6 +45,7 @@ from schemas.keys import (
     STATUS,
     TRUTH,
     ZONE_EVENT,
+    Keys,
 )
 from schemas.mainframe import MainframeStatus, PlanAnswerMsg, PlanQueryMsg, RunControl, ZoneEvent
 from schemas.vehicle import EStop, MocapPose, Reference, TruthPose, VehicleStatus
@@ -93,8 +94,9 @@ class Mainframe:
             link.subscribe(MOCAP, self.poses[v.id].put, body=f"car{v.id}")
         link.subscribe(RUN_CONTROL, self._on_run)
         link.subscribe(STATUS, self._on_status)
-        if use_truth:
-            link.subscribe(TRUTH, self._on_truth)
+        if use_truth:  # the cars' (a drone over a car is not a collision)
+            for v in scenario.spec.vehicles:
+                link.subscribe(TRUTH, self._on_truth, body=f"car{v.id}")
         link.watch_alive(self._on_alive, kind="agent")
 
     # --- inputs -------------------------------------------------------------------------
@@ -133,9 +135,8 @@ class Mainframe:
             cav.agent_gone = False
 
     def _on_truth(self, msg: TruthPose) -> None:
-        if msg.body.startswith("car"):  # a drone over a car is not a collision
-            self.monitor.on_pose(msg.body.removeprefix("car"), msg.header.stamp_ns, msg.x,
-                                 msg.y, msg.yaw)
+        self.monitor.on_pose(msg.body.removeprefix("car"), msg.header.stamp_ns, msg.x, msg.y,
+                             msg.yaw)
 
     def _serve_plan(self, zone: str, q: PlanQueryMsg) -> PlanAnswerMsg:
         """The queryable of one zone's coordinator."""
@@ -196,7 +197,11 @@ class Mainframe:
         pub = self.refs[cav.id]
         logged = 0
         last_pose = 0
+        last_step = 0
         while not stop.is_set() and not self.stop_run.is_set():
+            early = last_step + STEP_PERIOD_NS * 3 // 4 - time.time_ns()
+            if early > 0:  # at most one step per period: the poses meanwhile are superseded
+                stop.wait(early / NS)
             try:
                 pose: MocapPose | None = poses.get(timeout=0.05)
             except queue.Empty:
@@ -219,6 +224,7 @@ class Mainframe:
                 logged = self._log_events(cav, self._failed(cav, stop, logged))
                 continue
             if last_pose and now - last_pose < POSE_STALE_NS:
+                last_step = now
                 ref = cav.step(now, others)
                 if ref is not None:
                     pub.put(reference_message(ref, pub.header(), now))
@@ -361,11 +367,25 @@ class Mainframe:
             clock_offsets_ms={h: round(ms, 3) for h, ms in self.monitor.clock_ms.items()}))
 
 
+def receive_rates(cfg: LinkConfig, scenario: Scenario, truth: bool) -> LinkConfig:
+    """Poses at most as often as a CAV thread steps (its 50 Hz, with room for jitter) and
+    ground truth as often as the safety monitor looks (20 Hz): Zenoh drops the rest of each
+    car's 100 Hz streams before they cost this process anything."""
+    keys = Keys(cfg.prefix)
+    rates = {keys.key(MOCAP, body=f"car{v.id}"): 1.2 * NS / STEP_PERIOD_NS
+             for v in scenario.spec.vehicles}
+    if truth:
+        rates |= {keys.key(TRUTH, body=f"car{v.id}"): 1.0 / MONITOR_PERIOD_S
+                  for v in scenario.spec.vehicles}
+    return downsampled(cfg, rates)
+
+
 def run(args: argparse.Namespace) -> int:
     setup_logging()
     scenario = load_scenario(args.scenario, args.variant)
     stop = stop_event()
-    with Link(link_config(args), "mainframe", "main") as link:
+    with Link(receive_rates(link_config(args), scenario, args.truth), "mainframe",
+              "main") as link:
         mf = Mainframe(scenario, link, args.truth)
         link.ready()
         log.info("mainframe: scenario %s, %d CAVs, %d zones, pid %d", scenario.name,

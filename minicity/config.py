@@ -128,6 +128,20 @@ def link_config(args: argparse.Namespace | None = None) -> LinkConfig:
     return convert(data, LinkConfig, "link configuration")
 
 
+def downsampled(cfg: LinkConfig, rates: dict[str, float]) -> LinkConfig:
+    """`cfg` with Zenoh's downsampling on what this process receives: each key (exact, one
+    rule per key: a rule's rate is shared by every key it matches) at most `rates[key]` Hz,
+    the rest dropped inside Zenoh before Python sees it (a process that uses every other
+    100 Hz pose need not pay for the others)."""
+    if not rates:
+        return cfg
+    rule = {"id": f"minicity-in{len(cfg.zenoh.get('downsampling', []))}", "flows": ["ingress"],
+            "messages": ["put"],
+            "rules": [{"key_expr": k, "freq": hz} for k, hz in rates.items()]}
+    zenoh = {**cfg.zenoh, "downsampling": [*cfg.zenoh.get("downsampling", []), rule]}
+    return msgspec.structs.replace(cfg, zenoh=zenoh)
+
+
 def tool_config(args: argparse.Namespace | None = None) -> LinkConfig:
     """The link config for a short-lived command-line tool: a client of the router.
 

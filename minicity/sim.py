@@ -18,7 +18,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
-from mainframe.cav import NS, Event
+from mainframe.cav import NS, STEP_PERIOD_NS, Event
 from mainframe.messages import event_message, reference_message
 from mainframe.scenario import Scenario
 from mainframe.world import World
@@ -52,6 +52,7 @@ class SimCar:
     hardware: VirtualCar
     agent: AgentCore
     last_control_ns: int = 0
+    last_cav_ns: int = 0
     counter: int = 0
 
 
@@ -167,6 +168,9 @@ class Sim:
     def _mainframe_pose(self, now: int, car: SimCar, msg: MocapPose) -> None:
         cav = self.world.cavs[car.id]
         cav.on_pose(msg.x, msg.y, quaternion_yaw(msg.qx, msg.qy, msg.qz, msg.qw), msg.capture_ns)
+        if now - car.last_cav_ns < STEP_PERIOD_NS * 3 // 4:
+            return  # as the mainframe's CAV thread: at most one step per period
+        car.last_cav_ns = now
         ref = cav.step(now, self._others)
         if ref is not None:
             out = reference_message(ref, self._header("mainframe/sim", now), now)

@@ -24,12 +24,12 @@ import can
 
 from mainframe.mapfile import load_map
 from mainframe.roadmap import RoadMap
-from minicity.config import add_link_args, link_config
+from minicity.config import add_link_args, downsampled, link_config
 from minicity.errors import InputError
 from minicity.link import Link, Publisher
 from minicity.probe import percentile
 from minicity.shell import setup_logging, stop_event
-from schemas.keys import ESTOP, MANUAL, MOCAP, REFERENCE, SCENE, STATUS
+from schemas.keys import ESTOP, MANUAL, MOCAP, REFERENCE, SCENE, STATUS, Keys
 from schemas.vehicle import EStop, ManualCommand, MocapPose, MocapScene, Reference, VehicleStatus
 from vehicle_agent.bus import open_car_bus
 from vehicle_agent.fleet import car_ids, run_each
@@ -79,6 +79,7 @@ class AgentShell:
         self.on_time = 0
         self.e2e_ms: deque[float] = deque(maxlen=200_000)
         self._pose_consumed_ns = 0
+        self._last_step_ns = 0
         self._servo_counter = 0
         self._next_status_ns = 0
 
@@ -86,7 +87,8 @@ class AgentShell:
     def on_pose(self, pose: MocapPose) -> None:
         with self.lock:
             self.core.on_pose(pose)
-        self.pose_event.set()
+        if time.time_ns() - self._last_step_ns >= self.period_ns * 3 // 4:
+            self.pose_event.set()  # a step is due: wake the loop (else it would only wait on)
 
     def on_reference(self, ref: Reference) -> None:
         with self.lock:
@@ -160,7 +162,7 @@ class AgentShell:
             self.steps += 1
             if not last or now - last <= period * 5 // 4:
                 self.on_time += 1
-            last = now
+            last = self._last_step_ns = now
             if sent >= self._next_status_ns:
                 self._next_status_ns = sent + STATUS_PERIOD_NS
                 self._publish_status()
@@ -212,11 +214,17 @@ def _start(stack: ExitStack, road: RoadMap, car: str, args: argparse.Namespace) 
     """One car's agent: its bus, its link, its subscriptions; closed by `stack`."""
     core = AgentCore(road, car, AgentParams(station=args.station))
     bus = stack.enter_context(open_car_bus(car, args.can_interface, args.can_channel))
-    link = stack.enter_context(Link(link_config(args), "agent", car))
+    cfg = link_config(args)
+    body = args.body or f"car{car}"
+    # The loop steps on a pose at least 3/4 of a period after the last step (at 50 Hz, every
+    # other 100 Hz pose); Zenoh drops those closer than 2/3 of a period before Python sees
+    # them, which leaves every pose the loop would step on.
+    cfg = downsampled(cfg, {Keys(cfg.prefix).key(MOCAP, body=body): 1.5 * args.rate})
+    link = stack.enter_context(Link(cfg, "agent", car))
     shell = AgentShell(core, link, bus, args.vesc_id, args.rate)
     notifier = can.Notifier(bus, [shell.on_frame], timeout=0.1)
     stack.callback(notifier.stop)
-    link.subscribe(MOCAP, shell.on_pose, body=args.body or f"car{car}")
+    link.subscribe(MOCAP, shell.on_pose, body=body)
     link.subscribe(REFERENCE, shell.on_reference, car=car)
     link.subscribe(MANUAL, shell.on_manual, car=car)
     link.subscribe(ESTOP, shell.on_estop)

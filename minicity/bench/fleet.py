@@ -98,16 +98,28 @@ class Usage(threading.Thread):
     def __init__(self) -> None:
         super().__init__(daemon=True)
         self.samples: list[tuple[float, float, int, int, int]] = []  # t, cpu s, n, rss, pss
+        self.by_kind: list[dict[str, float]] = []  # per sample: process kind → cpu s
         self.done = threading.Event()
+        self._kinds: dict[int, str] = {}
+
+    def kind(self, p: psutil.Process) -> str:
+        """`agent`, `emulator`, `router`, … : the minicity subcommand a process runs."""
+        if p.pid not in self._kinds:
+            argv = p.cmdline()
+            i = argv.index("minicity.cli") if "minicity.cli" in argv else -1
+            self._kinds[p.pid] = argv[i + 1] if 0 <= i < len(argv) - 1 else "other"
+        return self._kinds[p.pid]
 
     def run(self) -> None:
         me = psutil.Process(os.getpid())
         while not self.done.wait(1.0):
             cpu, rss, pss, n = 0.0, 0, 0, 0
+            kinds: dict[str, float] = defaultdict(float)
             for p in me.children(recursive=True):
                 try:
                     t = p.cpu_times()
                     mem = p.memory_full_info()
+                    kinds[self.kind(p)] += t.user + t.system
                 except psutil.NoSuchProcess:
                     continue
                 cpu += t.user + t.system
@@ -115,13 +127,19 @@ class Usage(threading.Thread):
                 pss += getattr(mem, "pss", mem.rss)
                 n += 1
             self.samples.append((time.monotonic(), cpu, n, rss, pss))
+            self.by_kind.append(dict(kinds))
 
     def summary(self) -> dict[str, float]:
         most = max((n for _, _, n, _, _ in self.samples), default=0)
-        steady = [x for x in self.samples if x[2] == most]
-        (t0, c0, *_), (t1, c1, *_) = steady[0], steady[-1]
+        steady = [i for i, x in enumerate(self.samples) if x[2] == most]
+        a, b = steady[0], steady[-1]
+        (t0, c0, *_), (t1, c1, *_) = self.samples[a], self.samples[b]
+        span = t1 - t0 or math.inf
+        kinds = {k: round(100.0 * (v - self.by_kind[a].get(k, 0.0)) / span, 1)
+                 for k, v in sorted(self.by_kind[b].items())}
         return {"processes": most,
-                "cpu_pct": round(100.0 * (c1 - c0) / (t1 - t0), 1) if t1 > t0 else 0.0,
+                "cpu_pct": round(100.0 * (c1 - c0) / span, 1),
+                "cpu_pct_by_kind": kinds,
                 "steady_s": round(t1 - t0, 1),
                 "rss_mb": round(max(x[3] for x in self.samples) / 2**20, 1),
                 "pss_mb": round(max(x[4] for x in self.samples) / 2**20, 1)}
