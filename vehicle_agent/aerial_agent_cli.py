@@ -23,12 +23,12 @@ import threading
 import time
 from typing import Any
 
-from minicity.config import add_link_args, downsampled, link_config
+from minicity.config import add_link_args, link_config
 from minicity.errors import InputError
 from minicity.link import Link, Subscription
 from minicity.shell import setup_logging, stop_event
 from schemas.aerial import CommandResult, DroneCommand, DroneStatus
-from schemas.keys import DRONE_COMMAND, DRONE_RESULT, DRONE_STATUS, MOCAP, Keys
+from schemas.keys import DRONE_COMMAND, DRONE_RESULT, DRONE_STATUS, MOCAP
 from schemas.vehicle import MocapPose
 from vehicle_agent.aerial_core import AerialCore, AgentParams
 from vehicle_agent.aerial_mavlink import AgentMavlink
@@ -231,10 +231,7 @@ def run(args: argparse.Namespace) -> int:
         udp = MavlinkUdp(endpoint, args.source_system, args.source_component)
     except OSError as exc:
         raise InputError("--mavlink", "", f"cannot open {endpoint}: {exc}") from None
-    cfg = link_config(args)  # its own pose as often as it is used (vision and core rates)
-    cfg = downsampled(cfg, {Keys(cfg.prefix).key(MOCAP, body=params.body_name):
-                            1.5 * max(args.rate, args.vision_hz)})
-    with udp, Link(cfg, "aerial", args.drone) as link:
+    with udp, Link(link_config(args), "aerial", args.drone) as link:
         shell = AgentShell(core, bridge, udp, link, args.rate, origin)
         link.subscribe(MOCAP, shell.on_own_pose, body=params.body_name)
         shell.commands = link.subscribe(DRONE_COMMAND, shell.on_command, drone=args.drone)

@@ -24,12 +24,12 @@ import can
 
 from mainframe.mapfile import load_map
 from mainframe.roadmap import RoadMap
-from minicity.config import add_link_args, downsampled, link_config
+from minicity.config import add_link_args, link_config
 from minicity.errors import InputError
 from minicity.link import Link, Publisher
 from minicity.probe import percentile
 from minicity.shell import setup_logging, stop_event
-from schemas.keys import ESTOP, MANUAL, MOCAP, REFERENCE, SCENE, STATUS, Keys
+from schemas.keys import ESTOP, MANUAL, MOCAP, REFERENCE, SCENE, STATUS
 from schemas.vehicle import EStop, ManualCommand, MocapPose, MocapScene, Reference, VehicleStatus
 from vehicle_agent.bus import open_car_bus
 from vehicle_agent.fleet import car_ids, run_each
@@ -214,13 +214,12 @@ def _start(stack: ExitStack, road: RoadMap, car: str, args: argparse.Namespace) 
     """One car's agent: its bus, its link, its subscriptions; closed by `stack`."""
     core = AgentCore(road, car, AgentParams(station=args.station))
     bus = stack.enter_context(open_car_bus(car, args.can_interface, args.can_channel))
-    cfg = link_config(args)
     body = args.body or f"car{car}"
-    # The loop steps on a pose at least 3/4 of a period after the last step (at 50 Hz, every
-    # other 100 Hz pose); Zenoh drops those closer than 2/3 of a period before Python sees
-    # them, which leaves every pose the loop would step on.
-    cfg = downsampled(cfg, {Keys(cfg.prefix).key(MOCAP, body=body): 1.5 * args.rate})
-    link = stack.enter_context(Link(cfg, "agent", car))
+    # Every pose is taken, although the loop steps on every other one at 50 Hz: Zenoh's
+    # downsampling keeps a pose by the time since the last one it kept, not since the loop's
+    # last step, and would at times leave a period without one (measured: deadline_hit 0.96
+    # → 0.84 at 15 cars).
+    link = stack.enter_context(Link(link_config(args), "agent", car))
     shell = AgentShell(core, link, bus, args.vesc_id, args.rate)
     notifier = can.Notifier(bus, [shell.on_frame], timeout=0.1)
     stack.callback(notifier.stop)
