@@ -29,7 +29,7 @@ from mainframe.messages import answer_message, event_message, reference_message
 from mainframe.monitor import SafetyMonitor
 from mainframe.scenario import DroneSpec, Scenario, load_scenario
 from mainframe.world import World
-from minicity.clock import ClockSample
+from minicity.clock import ClockFilter
 from minicity.config import LinkConfig, add_link_args, downsampled, link_config
 from minicity.errors import LinkError
 from minicity.link import Link, Publisher
@@ -338,14 +338,12 @@ class Mainframe:
                 return
 
     def clock_thread(self, stop: threading.Event) -> None:
-        """Every host's clock offset at 4 Hz (the best of its processes' exchanges, the one
-        with the shortest round trip) into the safety monitor."""
+        """Every host's clock offset at 4 Hz into the safety monitor: per host the best
+        exchange of the last 2 s (`minicity.clock.ClockFilter`)."""
+        clocks = ClockFilter(window=8)
         while not stop.is_set() and not self.stop_run.is_set():
             t = time.monotonic()
-            best: dict[str, ClockSample] = {}
-            for c in self.link.clocks(timeout_s=CLOCK_PERIOD_S):
-                if c.host not in best or c.rtt_ns < best[c.host].rtt_ns:
-                    best[c.host] = c
+            best = clocks.add(self.link.clocks(timeout_s=CLOCK_PERIOD_S))
             now = time.time_ns()
             for host, c in best.items():
                 self.monitor.on_clock(host, c.offset_ns, now)

@@ -16,6 +16,7 @@ import datetime
 import os
 import socket
 import time
+from collections import deque
 from dataclasses import dataclass
 
 import zenoh
@@ -30,6 +31,26 @@ class ClockSample:
     host: str
     offset_ns: int  # how far the host's clock is ahead of the asker's
     rtt_ns: int
+
+
+class ClockFilter:
+    """Per host, the exchange with the shortest round trip over the last `window` rounds
+    (NTP's clock filter): a slow reply's error, up to half its round trip, is not taken while
+    a fast one is at hand. All processes of a host count, as they share its clock."""
+
+    def __init__(self, window: int = 8) -> None:
+        self.window = window
+        self._rounds: dict[str, deque[ClockSample]] = {}
+
+    def add(self, samples: list[ClockSample]) -> dict[str, ClockSample]:
+        """One round's samples in; every host's current best out."""
+        best: dict[str, ClockSample] = {}
+        for c in samples:
+            if c.host not in best or c.rtt_ns < best[c.host].rtt_ns:
+                best[c.host] = c
+        for host, c in best.items():
+            self._rounds.setdefault(host, deque(maxlen=self.window)).append(c)
+        return {h: min(r, key=lambda c: c.rtt_ns) for h, r in self._rounds.items()}
 
 
 def host_name() -> str:

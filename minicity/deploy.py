@@ -50,6 +50,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--runs", type=int, help="number of runs (default: the scenario's)")
     parser.add_argument("--no-plots", action="store_true")
+    parser.add_argument("--insecure", action="store_true",
+                        help="--local-netns: no credentials and no access control (by default "
+                             "each router admits from its host's processes what their roles may "
+                             "publish, and the routers trust each other)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -82,7 +86,8 @@ def run(args: argparse.Namespace) -> int:
             "run", scenario.source, "--out", str(out), "--sites", str(out / "sites.json"),
             "--prefix", plan.prefix, "--seed", str(args.seed),
             *(["--runs", str(args.runs)] if args.runs else []),
-            *(["--no-plots"] if args.no_plots else []))]
+            *(["--no-plots"] if args.no_plots else []),
+            *(["--insecure"] if args.insecure else []))]
         child = subprocess.Popen(runner, env={**os.environ, **home.env})
         try:
             return child.wait()
@@ -112,7 +117,6 @@ def commands(plan: DeployPlan, scenario: Scenario, out: Path, seed: int) -> str:
             env["MINICITY_LINK_CONFIG"] = f"{host.credentials}/{p.kind}-{p.id}.yaml"
         by_host[site.name].append(" ".join([*(f"{k}={shlex.quote(v)}" for k, v in env.items()),
                                             "minicity", *map(shlex.quote, p.args)]))
-    core = router_endpoint(plan.hosts[0])
     lines = [f"# {scenario.name} over {len(plan.hosts)} hosts: {len(procs)} processes, run 1 "
              f"(seed {seed}). Start every router first (the core, {plan.hosts[0].name}, before "
              "the others),",
@@ -120,12 +124,12 @@ def commands(plan: DeployPlan, scenario: Scenario, out: Path, seed: int) -> str:
              f"#   {json.dumps(mocap_config(scenario, seed))}",
              "# The runner starts the same commands itself on one machine (`minicity run`), "
              "and on namespaces with `minicity deploy PLAN --local-netns`."]
-    for h in plan.hosts:
-        ep = router_endpoint(h)
-        upstream = [] if ep == core else ["--connect", core]
+    for h, site in zip(plan.hosts, sites, strict=True):
+        where = [a for ep in site.listen for a in ("--listen", ep)]
+        where += ["--connect", site.upstream] if site.upstream else []
         creds = [f"MINICITY_LINK_CONFIG={h.credentials}/router-{h.name}.yaml"] \
             if h.credentials else []
-        lines += ["", f"## {h.name}  {h.address}  (router {ep})",
-                  " ".join([*creds, "minicity", "router", "--id", h.name, "--listen", ep,
-                            *upstream]), *by_host[h.name]]
+        lines += ["", f"## {h.name}  {h.address}  (router {router_endpoint(h)})",
+                  " ".join([*creds, "minicity", "router", "--id", h.name, *where]),
+                  *by_host[h.name]]
     return "\n".join(lines)

@@ -13,7 +13,10 @@ endpoint of the site's own Zenoh router, where its credentials are — and what 
 An entry of `runs` is a process kind (runner, recorder, mocap, mainframe, agent, emulator,
 station, aerial) or `kind:id` for one process (`agent:7`); a process goes to the first host
 naming it by id, else the first naming its kind. Every site runs a router; the first host's
-is the lab's core, the others connect to it, and each process is a client of its own site's.
+is the lab's core and listens on the lab's network, the others connect to it from their
+`interface`, and each process is a client of its own host's router on 127.0.0.1. So a router
+checks its own host's processes by their credentials, and the routers trust each other: the
+core knows the site routers by theirs, a site router its uplink by the interface.
 """
 
 from __future__ import annotations
@@ -38,6 +41,7 @@ class HostSpec(msgspec.Struct, forbid_unknown_fields=True):
     runs: list[str]
     router: str | None = None  # its site router's endpoint (default tcp/<address>:7447)
     credentials: str | None = None  # directory of its `minicity secure` files on that host
+    interface: str = "eth0"  # its network interface to the lab's network
     clock_skew_ms: float = 0.0  # rehearsal only: its processes' clocks read this much ahead
 
 
@@ -49,12 +53,17 @@ class DeployPlan(msgspec.Struct, forbid_unknown_fields=True):
 
 @dataclass(frozen=True, slots=True)
 class Site:
-    """One host as the runner sees it: its router, how a command is started there (an argv
-    prefix: `ip netns exec NS` for a namespace, nothing for this machine), its environment."""
+    """One host as the runner sees it: where its processes meet its router (`endpoint`), where
+    the router listens and which router it connects to (`upstream`, none for the core) from
+    which interface, how a command is started there (an argv prefix: `ip netns exec NS` for a
+    namespace, nothing for this machine), and its processes' environment."""
 
     name: str
     endpoint: str
     runs: tuple[str, ...]
+    listen: tuple[str, ...] = ()
+    upstream: str | None = None
+    interface: str = "eth0"
     launch: tuple[str, ...] = ()
     env: dict[str, str] = field(default_factory=dict)
 
@@ -115,13 +124,23 @@ def router_endpoint(h: HostSpec) -> str:
     return h.router or f"tcp/{h.address}:{ROUTER_PORT}"
 
 
+def local_endpoint(h: HostSpec) -> str:
+    """Where a host's own processes meet its router: loopback, on the router's port."""
+    return f"tcp/127.0.0.1:{router_endpoint(h).rsplit(':', 1)[1]}"
+
+
 def plan_sites(plan: DeployPlan, launch: dict[str, tuple[str, ...]] | None = None) -> list[Site]:
     """The plan's hosts as sites; `launch` gives each host's argv prefix (default none)."""
+    core = plan.hosts[0]
     out = []
     for h in plan.hosts:
         env = {"MINICITY_HOST": h.name}
         if h.clock_skew_ms:
             env["MINICITY_CLOCK_SKEW_MS"] = f"{h.clock_skew_ms:g}"
-        out.append(Site(h.name, router_endpoint(h), tuple(h.runs),
-                        (launch or {}).get(h.name, ()), env))
+        is_core = h is core
+        out.append(Site(
+            h.name, local_endpoint(h), tuple(h.runs),
+            listen=(router_endpoint(h), local_endpoint(h)) if is_core else (local_endpoint(h),),
+            upstream=None if is_core else router_endpoint(core), interface=h.interface,
+            launch=(launch or {}).get(h.name, ()), env=env))
     return out

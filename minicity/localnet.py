@@ -123,15 +123,18 @@ class LocalNet:
         raise LinkError("router did not come up in 15 s")
 
     def _start_sites(self) -> LocalNet:
-        """A router per site, the first one the lab's core, the others connected to it."""
-        core = self.sites[0].endpoint
+        """A router per site, the first one the lab's core, the others connected to it (with
+        credentials: each authenticated as router-<site>, with the lab's access control)."""
         routers = []
         for s in self.sites:
-            upstream = ["--connect", core] if s.endpoint != core else []
+            where = [a for ep in s.listen for a in ("--listen", ep)]
+            where += ["--connect", s.upstream] if s.upstream else []
+            secure = self.credentials.get(f"router-{s.name}")
+            where += ["--link-config", str(secure)] if secure else []
             routers.append(self.group.spawn(
                 f"router-{s.name}", [*s.launch, *minicity_argv(
-                    "router", "--id", s.name, "--listen", s.endpoint, *upstream)],
-                env={"MINICITY_CONNECT": "", **s.env}))
+                    "router", "--id", s.name, *where)],
+                env={"MINICITY_CONNECT": "", "MINICITY_LINK_CONFIG": "", **s.env}))
         want = {("router", s.name) for s in self.sites}
         deadline = time.monotonic() + 20.0
         while time.monotonic() < deadline:
@@ -140,7 +143,7 @@ class LocalNet:
                     self.group.stop()
                     raise LinkError(f"{r.name} exited: {r.stderr_tail()}")
             try:
-                with Link(self.config, "cli", "localnet", follow_faults=False) as link:
+                with Link(self.client_config, "cli", "localnet", follow_faults=False) as link:
                     if want <= link.alive(kind="router", timeout_s=0.5):
                         return self
             except LinkError:

@@ -27,14 +27,14 @@ from mainframe.plots import plot_all
 from mainframe.results import compute, read_log
 from mainframe.scenario import Scenario, load_scenario
 from mainframe.world import World
-from minicity.deployment import Site
+from minicity.deployment import Site, site_of
 from minicity.errors import InputError, MinicityError
 from minicity.faults import rule_under
 from minicity.link import Link
 from minicity.localnet import LocalNet
 from minicity.mcaplog import McapLog
 from minicity.process_faults import ProcessFaultSchedule
-from minicity.security import private_lab
+from minicity.security import private_lab, write_lab
 from minicity.shell import setup_logging
 from minicity.sim import EPOCH_NS, Sim
 from minicity.supervisor import Child, ProcessGroup
@@ -93,8 +93,7 @@ def run(args: argparse.Namespace) -> int:
         sites = _sites(args.sites) if args.sites else None
         report = experiment(scenario, seeds, out, args.mode, args.variant, args.connect,
                             args.prefix, plots=not args.no_plots,
-                            credentials=None if sites else _credentials(args, scenario, out),
-                            sites=sites)
+                            credentials=_credentials(args, scenario, out, sites), sites=sites)
     except RunFailedError as exc:
         print(f"minicity run: {exc}", file=sys.stderr)
         return 1
@@ -114,9 +113,14 @@ def _sites(path: str) -> list[Site]:
         raise InputError(path, "", f"not a sites file of `minicity deploy`: {exc}") from None
 
 
-def _credentials(args: argparse.Namespace, scenario: Scenario,
-                 out: Path) -> tuple[str, dict[str, Path]] | None:
+def _credentials(args: argparse.Namespace, scenario: Scenario, out: Path,
+                 sites: list[Site] | None = None) -> tuple[str, dict[str, Path]] | None:
     """(router endpoint, user → link config) for a secured hil run, or None."""
+    if sites and not args.insecure:  # a deployment: a router per site, trusting each other
+        home = site_of(sites, "runner", "main")
+        endpoint = home.endpoint if home else sites[0].endpoint
+        return endpoint, write_lab(scenario, out / "logs" / "secure", endpoint, args.prefix,
+                                   sites)
     if args.credentials:
         if not args.connect:
             raise InputError("--credentials", "", "needs --connect (the lab's router)")

@@ -23,6 +23,7 @@ import yaml
 
 from mainframe.scenario import Scenario, load_scenario
 from minicity.config import DEFAULT_ROUTER, LinkConfig
+from minicity.deployment import Site, site_of
 from schemas.access import Principal, access_control
 from schemas.keys import Keys
 
@@ -49,10 +50,17 @@ def principals(scenario: Scenario) -> list[Principal]:
     return out
 
 
-def write_lab(scenario: Scenario, out: Path, endpoint: str, prefix: str) -> dict[str, Path]:
-    """Generate every file; returns user → its link config file (the router's too)."""
+def write_lab(scenario: Scenario, out: Path, endpoint: str, prefix: str,
+              sites: list[Site] | None = None) -> dict[str, Path]:
+    """Generate every file; returns user → its link config file (the routers' too). With
+    `sites` (a deployment), one router per site, `router-<site>`, each with the ACL and the
+    trust between routers (`schemas.access`); `endpoint` is then the runner's site's."""
     out.mkdir(parents=True, exist_ok=True)
     people = principals(scenario)
+    if sites:
+        people = [p for p in people if p.kind != "router"]
+        people += [Principal("router", s.name) for s in sites]
+    routers = {f"router-{s.name}": s for s in sites or []}
     passwords = {p.user: secrets.token_urlsafe(18) for p in people}
     credentials = out / "credentials.txt"
     _private(credentials, "".join(f"{u}:{pw}\n" for u, pw in passwords.items()))
@@ -61,14 +69,20 @@ def write_lab(scenario: Scenario, out: Path, endpoint: str, prefix: str) -> dict
         auth = {"transport/auth/usrpwd/user": p.user,
                 "transport/auth/usrpwd/password": passwords[p.user]}
         if p.kind == "router":
-            cfg = LinkConfig(mode="router", connect=[], listen=[endpoint], prefix=prefix,
+            site = routers.get(p.user)
+            acl = access_control(Keys(prefix), people, list(routers),
+                                 site.interface if site and site.upstream else None)
+            cfg = LinkConfig(mode="router",
+                             connect=[site.upstream] if site and site.upstream else [],
+                             listen=list(site.listen) if site else [endpoint], prefix=prefix,
                              zenoh={**auth,
                                     "transport/auth/usrpwd/dictionary_file":
                                         str(credentials.resolve()),
-                                    "access_control": access_control(Keys(prefix), people)})
-        else:  # a client: everything it sends passes the router's access control
-            cfg = LinkConfig(mode="client", connect=[endpoint], listen=[], prefix=prefix,
-                             gossip=False, zenoh=auth)
+                                    "access_control": acl})
+        else:  # a client: everything it sends passes its router's access control
+            site = site_of(sites, p.kind, p.id) if sites else None
+            cfg = LinkConfig(mode="client", connect=[site.endpoint if site else endpoint],
+                             listen=[], prefix=prefix, gossip=False, zenoh=auth)
         path = out / f"{p.user}.yaml"
         _private(path, yaml.safe_dump(msgspec.to_builtins(cfg), sort_keys=False))
         files[p.user] = path

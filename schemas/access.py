@@ -84,9 +84,14 @@ def may_publish(p: Principal) -> list[tuple[Topic[Any], dict[str, str]]]:
             return []
 
 
-def access_control(keys: Keys, principals: list[Principal]) -> dict[str, Any]:
-    """The router's `access_control` block: default deny; infra for all; puts by role."""
-    everyone = [p.user for p in principals]
+def access_control(keys: Keys, principals: list[Principal], routers: list[str] | None = None,
+                   uplink: str | None = None) -> dict[str, Any]:
+    """A router's `access_control` block: default deny; infra for all; puts by role. In a
+    deployment the routers pass everything between them: the core admits the site routers
+    (`routers`, authenticated by their user names) and a site router its link to the core
+    (`uplink`, its interface: the one it connects from; its own processes come on loopback)."""
+    peers = set(routers or [])
+    everyone = [p.user for p in principals if p.user not in peers]
     rules: list[dict[str, Any]] = [
         {"id": "forward", "permission": "allow", "flows": ["egress"],
          "messages": [*INFRA_MESSAGES, "put", "delete"], "key_exprs": ["**"]},
@@ -103,5 +108,13 @@ def access_control(keys: Keys, principals: list[Principal]) -> dict[str, Any]:
                       "messages": ["put"], "key_exprs": exprs})
         subjects.append({"id": p.user, "usernames": [p.user]})
         policies.append({"rules": [f"put:{p.user}"], "subjects": [p.user]})
+    trusted = [{"id": "routers", "usernames": sorted(peers)}] if peers else []
+    trusted += [{"id": "uplink", "interfaces": [uplink]}] if uplink else []
+    if trusted:
+        rules.append({"id": "between-routers", "permission": "allow",
+                      "flows": ["ingress", "egress"],
+                      "messages": [*INFRA_MESSAGES, "put", "delete"], "key_exprs": ["**"]})
+        subjects += trusted
+        policies.append({"rules": ["between-routers"], "subjects": [t["id"] for t in trusted]})
     return {"enabled": True, "default_permission": "deny", "rules": rules,
             "subjects": subjects, "policies": policies}

@@ -7,21 +7,28 @@ from __future__ import annotations
 import json
 import os
 import re
+import signal
 import subprocess
 import sys
 import threading
 import time
 from pathlib import Path
 
+import msgspec
 import pytest
 
-from minicity.clock import offset_ns
+from mainframe.scenario import load_scenario
+from minicity.clock import ClockFilter, ClockSample, offset_ns
+from minicity.deployment import DeployPlan, plan_sites
 from minicity.link import Link
 from minicity.localnet import LocalNet
-from minicity.netns import namespaces
+from minicity.netns import NetnsLab, namespaces
+from minicity.security import write_lab
+from minicity.supervisor import Child, ProcessGroup, minicity_argv
 
 ROOT = Path(__file__).resolve().parents[1]
 LAB3 = ROOT / "deployments" / "lab3.yaml"
+ACL_NODE = str(Path(__file__).with_name("acl_node.py"))
 needs_root = pytest.mark.skipif(os.geteuid() != 0, reason="ip netns needs root (CI is root)")
 
 
@@ -62,16 +69,27 @@ def test_print_gives_each_host_its_router_and_its_processes_once():
         head, *cmds = block.strip().splitlines()
         hosts[head.split()[0]] = cmds
     assert list(hosts) == ["main", "mocap", "cars"]
-    assert hosts["main"][0] == "minicity router --id main --listen tcp/10.77.0.1:7447"
-    assert hosts["cars"][0] == ("minicity router --id cars --listen tcp/10.77.0.3:7447 "
+    assert hosts["main"][0] == ("minicity router --id main --listen tcp/10.77.0.1:7447 "
+                                "--listen tcp/127.0.0.1:7447")
+    assert hosts["cars"][0] == ("minicity router --id cars --listen tcp/127.0.0.1:7447 "
                                 "--connect tcp/10.77.0.1:7447")
     cars = hosts["cars"][1:]
-    assert len(cars) == 18 and all("MINICITY_CONNECT=tcp/10.77.0.3:7447" in c for c in cars)
+    assert len(cars) == 18 and all("MINICITY_CONNECT=tcp/127.0.0.1:7447" in c and
+                                   "MINICITY_HOST=cars" in c for c in cars)
     assert sorted(c.split(" --car ")[1].split()[0] for c in cars if " agent " in c) == \
         [str(i) for i in range(1, 10)]
     assert [c.split(" minicity ")[1].split()[0] for c in hosts["mocap"][1:]] == ["record",
                                                                                   "mocap"]
     assert [c.split(" minicity ")[1].split()[0] for c in hosts["main"][1:]] == ["mainframe"]
+
+
+def test_the_clock_filter_takes_each_hosts_fastest_exchange_of_its_window():
+    f = ClockFilter(window=2)
+    fast, slow = ClockSample("a/1", "cars", 1_000, 200), ClockSample("a/2", "cars", 9_000, 900)
+    assert f.add([slow, fast]) == {"cars": fast}
+    assert f.add([ClockSample("a/1", "cars", 15_000_000, 30_000_000)]) == {"cars": fast}
+    later = ClockSample("a/2", "cars", 2_000, 400)
+    assert f.add([later]) == {"cars": later}  # the fast one has left the window
 
 
 def test_offsets_are_measured_through_the_hlc_and_the_skew_knob_moves_them(tmp_path):
@@ -149,3 +167,50 @@ def test_a_host_whose_clock_is_80_ms_off_stops_the_run(tmp_path):
                      r.stderr), r.stderr[-2000:]
     assert "over 50 ms for 1 s" in r.stderr
     assert ours() == before
+
+
+@needs_root
+def test_across_site_routers_each_role_may_publish_only_its_own(tmp_path):
+    """Agent 7's subscriber on the main host; publishers on the cars host, each a client of
+    the cars host's router: what a role may not publish stops at its own host's router, what
+    it may crosses to the core and on to the subscriber."""
+    plan = msgspec.convert({"scenario": "roundabout", "hosts": [
+        {"name": "main", "address": "10.79.0.1",
+         "runs": ["runner", "mainframe:main", "mocap", "recorder", "agent"]},
+        {"name": "cars", "address": "10.79.0.2", "runs": ["emulator", "station", "mainframe"]},
+    ]}, DeployPlan)
+    scenario = load_scenario(plan.scenario)
+    with NetnsLab({h.name: h.address for h in plan.hosts}) as lab, \
+            ProcessGroup(tmp_path / "logs") as group:
+        sites = plan_sites(plan, {h.name: lab.launch(h.name) for h in plan.hosts})
+        files = write_lab(scenario, tmp_path / "sec", sites[0].endpoint, "acl", sites)
+
+        def node(host: str, name: str, *args: str) -> Child:
+            return group.spawn(name, [*lab.launch(host), sys.executable, ACL_NODE, *args])
+
+        for s in sites:  # each router in its host's namespace, with its file's ACL and links
+            group.spawn(f"router-{s.name}", [*s.launch, *minicity_argv(
+                "router", "--id", s.name, "--link-config", str(files[f"router-{s.name}"]))])
+        deadline = time.monotonic() + 30
+        while True:  # the subscriber is refused until its router listens
+            sub = node("main", "sub", "sub", str(files["agent-7"]))
+            try:
+                sub.wait_output("ready", 20)
+                break
+            except RuntimeError:
+                assert time.monotonic() < deadline, sub.stderr_tail()
+                time.sleep(0.2)
+        time.sleep(1.0)  # the cars router learns of the subscription through the core
+        pubs = [node("cars", f"pub-{user}-{what}", "pub", str(files[user]), kind, id_, what)
+                for user, kind, id_, what in (
+                    ("station-st7", "station", "st7", "manual7"),
+                    ("station-st7", "station", "st7", "reference7"),
+                    ("mainframe-main", "mainframe", "main", "reference7"))]
+        for p in pubs:
+            assert group.wait(p, 30) == 0, p.stderr_tail()
+        sub.popen.send_signal(signal.SIGTERM)
+        group.wait(sub, 10)
+        got = sub.last_json()
+    assert got.get("vehicle/{car}/manual<-station/st7") == 20, got
+    assert got.get("vehicle/{car}/reference<-mainframe/main") == 20, got
+    assert "vehicle/{car}/reference<-station/st7" not in got, got
