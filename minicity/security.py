@@ -1,4 +1,4 @@
-"""`minicity secure SCENARIO --out DIR [--endpoint E]`: credentials and access control for a lab.
+"""`minicity secure SCENARIO|--plan PLAN --out DIR [--endpoint E]`: credentials and access control.
 
 Writes, for every process a run of the scenario has (router, mainframe, recorder, mocap
 bridge, runner, operator tools; per car its agent, emulator and driver station; per drone
@@ -23,13 +23,17 @@ import yaml
 
 from mainframe.scenario import Scenario, load_scenario
 from minicity.config import DEFAULT_ROUTER, LinkConfig
-from minicity.deployment import Site, site_of
+from minicity.deployment import Site, load_plan, plan_sites, site_of
+from minicity.errors import InputError
 from schemas.access import Principal, access_control
 from schemas.keys import Keys
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("scenario", help="scenario name or file: which cars, drones, stations")
+    parser.add_argument("scenario", nargs="?",
+                        help="scenario name or file: which cars, drones, stations")
+    parser.add_argument("--plan", help="a deployment plan instead (its scenario, a router per "
+                                       "host: router-<host>.yaml each; docs/deployment.md)")
     parser.add_argument("--out", required=True, help="directory for credentials and configs")
     parser.add_argument("--endpoint", default=DEFAULT_ROUTER,
                         help=f"the router's endpoint (default {DEFAULT_ROUTER})")
@@ -106,9 +110,18 @@ def _private(path: Path, text: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    scenario = load_scenario(args.scenario)
-    files = write_lab(scenario, Path(args.out), args.endpoint, args.prefix)
+    if args.plan:
+        plan, scenario = load_plan(args.plan)
+        sites = plan_sites(plan)
+        files = write_lab(scenario, Path(args.out), sites[0].endpoint, plan.prefix, sites)
+        routers = ", ".join(f"router-{s.name}.yaml" for s in sites)
+    elif args.scenario:
+        scenario = load_scenario(args.scenario)
+        files = write_lab(scenario, Path(args.out), args.endpoint, args.prefix)
+        routers = str(files["router-main"])
+    else:
+        raise InputError("secure", "", "name a scenario or --plan PLAN")
     print(f"wrote {Path(args.out) / 'credentials.txt'} and {len(files)} link configs "
-          f"(router: {files['router-main']}); start each process with --link-config "
+          f"(routers: {routers}); start each process with --link-config "
           f"{Path(args.out)}/<kind>-<id>.yaml")
     return 0
