@@ -242,7 +242,9 @@ def _hil_run(net: LocalNet, link: Link, scenario: Scenario, k: int, seed: int, l
         procs = run_processes(scenario, world, seed, mocap_cfg, logs, k, variant, per_process)
         children = [net.start(group, p.name, p.kind, p.id, *p.args) for p in procs]
         want = set().union(*(p.alive for p in procs))
-        _wait_alive(link, want, children, 60)
+        # every process imports and opens its link at once: on two cores that takes ~0.5 s
+        # of the machine each, and the full fleet has 124 of them
+        _wait_alive(link, want, children, max(60.0, 1.0 * len(want)))
         epoch = time.time_ns() + int((LEAD_S - world.first_start_s) * NS)
         control = link.publisher(RUN_CONTROL)
         estop = link.publisher(ESTOP)

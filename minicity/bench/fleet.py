@@ -34,7 +34,7 @@ from mcap.reader import make_reader
 from mainframe.scenario import load_scenario
 from minicity.bench import emit
 from minicity.probe import percentile
-from minicity.runner import experiment
+from minicity.runner import RunFailedError, experiment
 
 CARS_PER_MERGE = 6
 
@@ -210,8 +210,14 @@ def run(args: argparse.Namespace) -> int:
         scenario = load_scenario(str(city(args.cars, args.drones, args.seconds, out)))
         usage = Usage()
         usage.start()
-        report = experiment(scenario, [1], out, "hil", prefix=f"fleet{os.getpid()}",
-                            plots=False, keep_going=True, per_process=k)
+        try:
+            report = experiment(scenario, [1], out, "hil", prefix=f"fleet{os.getpid()}",
+                                plots=False, keep_going=True, per_process=k)
+        except RunFailedError as exc:  # e.g. the fleet never came up: say so, as JSON
+            usage.done.set()
+            emit({"bench": "fleet", "cars": args.cars, "drones": args.drones,
+                  "agents_per_process": k, "error": str(exc).splitlines()[0][:300]})
+            return 1
         usage.done.set()
         usage.join()
         agents = agent_summaries(out / "logs")
