@@ -36,7 +36,7 @@ from minicity.errors import InputError
 from minicity.netns import NetnsLab, check_usable, ip
 from minicity.runner import Proc, mocap_config, run_processes
 from minicity.shell import setup_logging
-from minicity.supervisor import minicity_argv
+from minicity.supervisor import die_with_parent, minicity_argv
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -81,19 +81,25 @@ def run(args: argparse.Namespace) -> int:
                        "routes": ip("-n", lab.ns(h.name), "route", "show").splitlines()}
                       for h in plan.hosts]}, indent=2))
         home = site_of(sites, "runner", "main")
-        assert home is not None  # load_plan placed every process
+        assert home is not None  # check_placed placed every process
         runner = [*home.launch, *minicity_argv(
             "run", scenario.source, "--out", str(out), "--sites", str(out / "sites.json"),
             "--prefix", plan.prefix, "--seed", str(args.seed),
             *(["--runs", str(args.runs)] if args.runs else []),
             *(["--no-plots"] if args.no_plots else []),
             *(["--insecure"] if args.insecure else []))]
-        child = subprocess.Popen(runner, env={**os.environ, **home.env})
+        child = subprocess.Popen(runner, env={**os.environ, **home.env},
+                                 preexec_fn=die_with_parent)
+        # SIGTERM: passed on; the runner tears its processes down, then the namespaces go
+        signal.signal(signal.SIGTERM, lambda *_: child.terminate())
         try:
             return child.wait()
-        except KeyboardInterrupt:  # the runner tears its processes down on SIGINT
-            child.send_signal(signal.SIGINT)
-            child.wait()
+        except KeyboardInterrupt:  # Ctrl-C reached the runner too (one process group)
+            try:
+                child.wait(15)
+            except subprocess.TimeoutExpired:
+                child.terminate()
+                child.wait()
             return 130
 
 

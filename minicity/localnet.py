@@ -106,21 +106,7 @@ class LocalNet:
         where = ["--id", "main", "--link-config", str(router)] if router else []
         self.router = self.spawn("router", "router", "--listen", self.endpoint, *where,
                                  expected_exit=False, env={"MINICITY_CONNECT": ""})
-        router_id = "main" if router else f"router{self.router.pid}"
-        deadline = time.monotonic() + 15.0
-        while time.monotonic() < deadline:
-            if self.router.returncode() is not None:
-                self.group.stop()
-                raise LinkError(f"router exited: {self.router.stderr_tail()}")
-            try:
-                with Link(self.client_config, "cli", "localnet", follow_faults=False) as link:
-                    if ("router", router_id) in link.alive(timeout_s=0.5):
-                        return self
-            except LinkError:
-                pass  # not listening yet
-            time.sleep(0.05)
-        self.group.stop()
-        raise LinkError("router did not come up in 15 s")
+        return self._await([self.router], {"main" if router else f"router{self.router.pid}"})
 
     def _start_sites(self) -> LocalNet:
         """A router per site, the first one the lab's core, the others connected to it (with
@@ -135,8 +121,12 @@ class LocalNet:
                 f"router-{s.name}", [*s.launch, *minicity_argv(
                     "router", "--id", s.name, *where)],
                 env={"MINICITY_CONNECT": "", "MINICITY_LINK_CONFIG": "", **s.env}))
-        want = {("router", s.name) for s in self.sites}
-        deadline = time.monotonic() + 20.0
+        return self._await(routers, {s.name for s in self.sites})
+
+    def _await(self, routers: list[Child], ids: set[str], timeout_s: float = 20.0) -> LocalNet:
+        """Until every router's token is seen (a router that exits, or time out: LinkError,
+        after stopping what was started)."""
+        deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             for r in routers:
                 if r.returncode() is not None:
@@ -144,13 +134,13 @@ class LocalNet:
                     raise LinkError(f"{r.name} exited: {r.stderr_tail()}")
             try:
                 with Link(self.client_config, "cli", "localnet", follow_faults=False) as link:
-                    if want <= link.alive(kind="router", timeout_s=0.5):
+                    if {("router", i) for i in ids} <= link.alive(kind="router", timeout_s=0.5):
                         return self
             except LinkError:
                 pass  # not listening yet
-            time.sleep(0.1)
+            time.sleep(0.05)
         self.group.stop()
-        raise LinkError(f"the site routers did not all come up in 20 s: {sorted(want)}")
+        raise LinkError(f"router {', '.join(sorted(ids))} did not come up in {timeout_s:.0f} s")
 
     def __exit__(self, *exc: object) -> None:
         self.group.__exit__(*exc)

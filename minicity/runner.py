@@ -16,6 +16,7 @@ import json
 import logging
 import signal
 import sys
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -163,8 +164,15 @@ def experiment(scenario: Scenario, seeds: list[int], out: Path, mode: str,
     return report
 
 
+_TERMINATED = threading.Event()
+
+
 def _raise_on_sigterm() -> None:
+    """SIGTERM as Ctrl-C. An exception raised where Python ignores exceptions (a fork handler
+    while a child is spawned, a finalizer) is lost, so the waiting loops also check the flag."""
+
     def on_term(_sig: int, _frame: object) -> None:
+        _TERMINATED.set()
         raise KeyboardInterrupt
 
     signal.signal(signal.SIGTERM, on_term)
@@ -382,6 +390,8 @@ def _wait_alive(link: Link, want: set[tuple[str, str]], children: list[Child],
 
 def _check_children(children: list[Child],
                     schedule: ProcessFaultSchedule | None = None) -> None:
+    if _TERMINATED.is_set():
+        raise KeyboardInterrupt
     for c in children:
         rc = c.returncode()
         if rc is not None and not (schedule and schedule.expected(c)):

@@ -23,7 +23,8 @@ from typing import Any
 _PR_SET_PDEATHSIG = 1
 
 
-def _die_with_parent() -> None:
+def die_with_parent() -> None:
+    """preexec_fn: the child gets SIGKILL when its parent dies, however it dies."""
     libc = ctypes.CDLL(None, use_errno=True)
     libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
 
@@ -111,7 +112,7 @@ class ProcessGroup:
                 stderr=fe,
                 stdin=subprocess.DEVNULL,
                 env={**self.env, **(env or {})},
-                preexec_fn=_die_with_parent,
+                preexec_fn=die_with_parent,
             )
         child = Child(name, list(argv), popen, out, err, expected_exit, env)
         self.children.append(child)

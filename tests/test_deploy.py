@@ -215,3 +215,24 @@ def test_across_site_routers_each_role_may_publish_only_its_own(tmp_path):
     assert got.get("vehicle/{car}/manual<-station/st7") == 20, got
     assert got.get("vehicle/{car}/reference<-mainframe/main") == 20, got
     assert "vehicle/{car}/reference<-station/st7" not in got, got
+
+
+@needs_root
+def test_sigterm_mid_run_stops_every_process_and_removes_the_namespaces(tmp_path):
+    before = ours()
+    deploy = subprocess.Popen([sys.executable, "-m", "minicity.cli", "deploy", str(LAB3),
+                               "--local-netns", "--out", str(tmp_path), "--runs", "1",
+                               "--no-plots"], stdout=subprocess.DEVNULL,
+                              stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    cars = None
+    while cars is None or len(subprocess.run(["ip", "netns", "pids", cars], text=True,
+                                             capture_output=True).stdout.split()) < 10:
+        assert time.monotonic() < deadline and deploy.poll() is None
+        cars = next((ns for ns in ours() - before if ns.endswith("-cars")), None)
+        time.sleep(0.3)
+    deploy.send_signal(signal.SIGTERM)
+    _, err = deploy.communicate(timeout=60)
+    assert deploy.returncode == 130, err[-2000:]
+    assert "interrupted; every process stopped" in err
+    assert ours() == before
