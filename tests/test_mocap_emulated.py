@@ -125,8 +125,6 @@ bodies: [{id: car0, max_speed: 1.0}, {id: car1, max_speed: 1.0}]
         try:
             time.sleep(1.0)
             key = link.keys.key(TRUTH, body="car0")
-            now = time.time_ns()
-            good = TruthPose(Header("test/emu", 10**6, now), "car0", 1.0, 1.0, 0.0)
             garbage = [
                 os.urandom(64),
                 b"",
@@ -137,6 +135,9 @@ bodies: [{id: car0, max_speed: 1.0}, {id: car1, max_speed: 1.0}]
             for payload in garbage:
                 link.put_raw(key, payload)
             link.put_raw(key, b"x" * (2 << 20))  # 2 MiB
+            time.sleep(0.1)  # its fragments fill the send queue: what follows could be dropped
+            now = time.time_ns()  # the stamps of what follows, fresh when it arrives
+            good = TruthPose(Header("test/emu", 10**6, now), "car0", 1.0, 1.0, 0.0)
             link.put_raw(key, codec.encode(TruthPose(good.header, "car1", 1.0, 1.0, 0.0)))
             link.put_raw(key, codec.encode(TruthPose(Header("t", 1, now - 10**9), "car0", 1, 1, 0)))
             link.put_raw(key, codec.encode(TruthPose(Header("t", 2, now + 10**9), "car0", 1, 1, 0)))
