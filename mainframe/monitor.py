@@ -33,7 +33,6 @@ class SafetyMonitor:
     tracking: dict[str, float] = field(default_factory=dict)  # car → |lateral error| [m]
     min_gap: float = math.inf
     clock_ms: dict[str, float] = field(default_factory=dict)  # host → latest offset [ms]
-    clock_worst_ms: dict[str, float] = field(default_factory=dict)  # host → largest |offset|
     _clock_since: dict[str, int] = field(default_factory=dict)
     _tracking_since: dict[str, int] = field(default_factory=dict)
     _stale_since: dict[str, int] = field(default_factory=dict)
@@ -52,7 +51,6 @@ class SafetyMonitor:
         """A host's clock offset from the mainframe's (minicity.clock)."""
         ms = offset_ns / 1e6
         self.clock_ms[host] = ms
-        self.clock_worst_ms[host] = max(self.clock_worst_ms.get(host, 0.0), abs(ms))
         if abs(ms) > self.params.clock_limit_ms:
             self._clock_since.setdefault(host, now_ns)
         else:

@@ -34,7 +34,7 @@ from minicity.deployment import (
 )
 from minicity.errors import InputError
 from minicity.netns import NetnsLab, check_usable, ip
-from minicity.runner import Proc, mocap_config, run_processes
+from minicity.runner import Proc, mocap_config, recorder_process, run_processes
 from minicity.shell import setup_logging
 from minicity.supervisor import die_with_parent, minicity_argv
 
@@ -59,16 +59,15 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     setup_logging()
     plan, scenario = load_plan(args.plan)
-    procs = [(p.kind, p.id) for p in run_processes(scenario, World(scenario, 0), 0,
-                                                   Path("mocap.json"), Path("logs"), 1)]
-    check_placed(plan, args.plan, [("runner", "main"), ("recorder", "rec"), *procs])
+    out = Path(args.out or "out/deploy")
+    procs = first_run(scenario, out, args.seed)
+    check_placed(plan, args.plan, [("runner", "main"), *((p.kind, p.id) for p in procs)])
     if args.print_:
-        print(commands(plan, scenario, Path(args.out or "out/deploy"), args.seed))
+        print(commands(plan, scenario, procs, out, args.seed))
         return 0
     if not args.out:
         raise InputError("--out", "", "--local-netns needs --out DIR")
     check_usable([h.address for h in plan.hosts], args.plan)
-    out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     hosts = {h.name: h.address for h in plan.hosts}
     with NetnsLab(hosts) as lab:
@@ -103,19 +102,22 @@ def run(args: argparse.Namespace) -> int:
             return 130
 
 
-def commands(plan: DeployPlan, scenario: Scenario, out: Path, seed: int) -> str:
-    """Per host, the shell commands that start its part of run 1."""
-    world = World(scenario, 0)
+def first_run(scenario: Scenario, out: Path, seed: int) -> list[Proc]:
+    """Every process of run 1 with the runner's arguments, the recorder first."""
     logs = out / "logs"
-    mocap_cfg = logs / "mocap-run1.json"
-    procs = run_processes(scenario, world, seed, mocap_cfg, logs, 1)
-    procs.insert(0, Proc("recorder", "recorder", "rec",
-                         ("record", str(out / "run.mcap"), "--id", "rec")))
+    return [recorder_process(out / "run.mcap"), *run_processes(
+        scenario, World(scenario, 0), seed, logs / "mocap-run1.json", logs, 1)]
+
+
+def commands(plan: DeployPlan, scenario: Scenario, procs: list[Proc], out: Path,
+             seed: int) -> str:
+    """Per host, the shell commands that start its part of run 1."""
+    mocap_cfg = out / "logs" / "mocap-run1.json"
     sites = plan_sites(plan)
     by_host: dict[str, list[str]] = {h.name: [] for h in plan.hosts}
     for p in procs:
         site = site_of(sites, p.kind, p.id)
-        assert site is not None  # load_plan placed every process
+        assert site is not None  # check_placed placed every process
         host = next(h for h in plan.hosts if h.name == site.name)
         env = {"MINICITY_MODE": "client", "MINICITY_CONNECT": site.endpoint,
                "MINICITY_PREFIX": plan.prefix, **site.env}

@@ -219,8 +219,8 @@ def _run_hil(scenario: Scenario, seeds: list[int], out: Path, mcap: Path,
     endpoint, files = credentials or (None, None)
     with LocalNet(logs, prefix=prefix, join=connect, endpoint=endpoint,
                   credentials=files, sites=sites) as net:
-        recorder = net.start(net.group, "recorder", "recorder", "rec", "record", str(mcap),
-                             "--id", "rec")
+        rec = recorder_process(mcap)
+        recorder = net.start(net.group, rec.name, rec.kind, rec.id, *rec.args)
         with Link(net.config_for("runner", "main"), "runner", "main",
                   follow_faults=False) as link:
             _wait_alive(link, {("recorder", "rec")}, [recorder], 20)
@@ -296,6 +296,11 @@ class Proc:
     def alive(self) -> set[tuple[str, str]]:
         """The liveliness tokens that say it is up."""
         return {(self.kind, i) for i in self.ids or (self.id,)}
+
+
+def recorder_process(mcap: Path) -> Proc:
+    """The recorder, started once for every run of an experiment."""
+    return Proc("recorder", "recorder", "rec", ("record", str(mcap), "--id", "rec"))
 
 
 def run_processes(scenario: Scenario, world: World, seed: int, mocap_cfg: Path, logs: Path,

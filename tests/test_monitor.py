@@ -54,4 +54,4 @@ def test_a_clock_offset_must_last_a_second_and_either_sign_counts():
     assert m.check(int(1.9 * S), []) is None
     reason = m.check(int(2.0 * S), [])
     assert reason is not None and "host cars: clock -70.0 ms" in reason and "50 ms" in reason
-    assert m.clock_worst_ms == {"cars": 70.0}
+    assert m.clock_ms == {"cars": -70.0}

@@ -19,6 +19,7 @@ import time
 import can
 
 from mainframe.mapfile import load_map
+from mainframe.roadmap import RoadMap
 from minicity.config import add_link_args, link_config
 from minicity.errors import InputError
 from minicity.link import Link, Publisher
@@ -59,12 +60,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
     add_link_args(parser)
 
 
-def start_pose(args: argparse.Namespace, path: str | None,
+def start_pose(args: argparse.Namespace, road: RoadMap | None, path: str | None,
                s: float) -> tuple[float, float, float]:
     if path:
-        if not args.map:
+        if road is None:
             raise InputError("--path", "", "needs --map")
-        road = load_map(args.map)
         if path not in road.paths:
             raise InputError("--path", "", f"no path {path!r} in map {road.name}")
         pose = road.paths[path].pose(s)
@@ -92,7 +92,8 @@ def run(args: argparse.Namespace) -> int:
     setup_logging()
     if args.physics_hz < 200:
         raise InputError("--physics-hz", "", f"must be ≥ 200, got {args.physics_hz}")
-    cars = [(car, start_pose(args, path, s)) for car, path, s in placements(args)]
+    road = load_map(args.map) if args.map else None
+    cars = [(car, start_pose(args, road, path, s)) for car, path, s in placements(args)]
     stop = stop_event()
     run_each([functools.partial(_run_car, car, pose, i, args, stop)
               for i, (car, pose) in enumerate(cars)], stop)

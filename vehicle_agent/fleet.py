@@ -29,7 +29,7 @@ def run_each(jobs: list[Callable[[], None]], stop: threading.Event) -> None:
     def guarded(job: Callable[[], None]) -> None:
         try:
             job()
-        except BaseException as exc:  # noqa: BLE001 - handed to the main thread
+        except BaseException as exc:  # handed to the main thread, raised there
             errors.append(exc)
             stop.set()
 

@@ -35,6 +35,7 @@ from mainframe.scenario import load_scenario
 from minicity.bench import emit
 from minicity.probe import percentile
 from minicity.runner import RunFailedError, experiment
+from schemas.header import Header
 
 CARS_PER_MERGE = 6
 
@@ -145,13 +146,8 @@ class Usage(threading.Thread):
                 "pss_mb": round(max(x[4] for x in self.samples) / 2**20, 1)}
 
 
-class _Head(msgspec.Struct):
-    source: str
-    seq: int
-
-
 class _Stamped(msgspec.Struct):
-    header: _Head
+    header: Header
 
 
 class _Pose(msgspec.Struct):
@@ -161,7 +157,9 @@ class _Pose(msgspec.Struct):
 
 def log_counts(mcap: Path) -> dict[str, Any]:
     """From run.mcap: messages recorded, messages published by sequence numbers over the
-    same span (per sender and key), and each mocap body's frames per whole second."""
+    same span (per sender and key), and each mocap body's frames per whole second. A message
+    without a minicity header (a Foxglove view, a liveliness change) has no sequence number:
+    it counts as published once recorded."""
     recorded = 0
     seqs: dict[tuple[str, str], list[int]] = defaultdict(lambda: [1 << 62, -1, 0])
     frames: dict[str, list[int]] = defaultdict(list)
