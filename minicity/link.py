@@ -56,6 +56,10 @@ def zenoh_config(cfg: LinkConfig) -> zenoh.Config:
         "scouting/multicast/enabled": False,
         "scouting/gossip/enabled": cfg.gossip,
         "transport/link/tx/lease": cfg.lease_ms,
+        # Zenoh holds a batch up to 1 ms for more messages when its transmit thread is busy;
+        # at every hop. A frame's 60 poses through the router: p99 3.2–3.5 ms with the hold,
+        # 1.9–2.1 ms without (60-pose bursts to a client of the router, nothing else running).
+        "transport/link/tx/queue/batching/time_limit": 0,
     }
     settings.update(cfg.zenoh)
     for path, value in settings.items():
@@ -268,6 +272,29 @@ class RawSubscription:
             pass
 
 
+class ByteTap:
+    """Bytes handed to `fn(key, payload, receipt time in Unix ns)` in Zenoh's thread as they
+    arrive, with no decoding, faults or queue: for a benchmark that must stamp an arrival
+    before any work on it (decoding a burst one by one would stamp its last message late)."""
+
+    def __init__(self, link: Link, expr: str, fn: Callable[[str, bytes, int], None]) -> None:
+        self.stats = SubscriptionStats(key=expr)
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            now = time.time_ns()
+            self.stats.received += 1
+            self.stats.delivered += 1
+            fn(str(sample.key_expr), sample.payload.to_bytes(), now)
+
+        self._sub = link.session.declare_subscriber(expr, on_sample)
+
+    def close(self) -> None:
+        try:
+            self._sub.undeclare()
+        except zenoh.ZError:
+            pass
+
+
 class Link:
     """One process's connection to the city: a Zenoh session plus minicity's contracts.
 
@@ -295,7 +322,7 @@ class Link:
         self.faults = FaultEngine(self.node, config.faults)
         self.closed = False
         self._closeables: list[Publisher[Any] | Subscription[Any] | RawSubscription | Closable] = []
-        self._subscriptions: list[Subscription[Any] | RawSubscription] = []
+        self._subscriptions: list[Subscription[Any] | RawSubscription | ByteTap] = []
         try:
             self.session = zenoh.open(zenoh_config(config))
         except zenoh.ZError as exc:
@@ -367,6 +394,12 @@ class Link:
         self._subscriptions.append(sub)
         self._closeables.append(sub)
         return sub
+
+    def subscribe_bytes(self, expr: str, fn: Callable[[str, bytes, int], None]) -> ByteTap:
+        tap = ByteTap(self, expr, fn)
+        self._subscriptions.append(tap)
+        self._closeables.append(tap)
+        return tap
 
     def put_raw(self, key: str, payload: bytes) -> None:
         """Send bytes on a key (replay): no stamping, no faults."""

@@ -1,9 +1,9 @@
 """The bridge's core: every observation through plausibility, then into the health monitor.
 
 What the process does with a frame, without the process: `accept()` decides whether a pose may
-be published (and normalises its quaternion), `report()` builds the health message. The shell
-(`mocap_bridge.cli`) feeds it from a source and publishes what it accepts; a lockstep
-simulation can hold the same core. Pure; no I/O.
+be published (and normalises its quaternion), `published()` counts it when it is sent,
+`report()` builds the health message. The shell (`mocap_bridge.cli`) feeds it from a source
+and publishes what it accepts; a lockstep simulation can hold the same core. Pure; no I/O.
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ class BridgeCore:
         self.unknown = 0  # observations of bodies not in the config (a source's bug)
 
     def accept(self, obs: Observation, now_ns: int) -> bool:
-        """Whether `obs` may be published; if so it is counted and its quaternion normalised."""
+        """Whether `obs` may be published at `now_ns`; if so its quaternion is normalised."""
         if obs.body not in self.health.bodies:
             self.unknown += 1
             return False
@@ -43,9 +43,12 @@ class BridgeCore:
         n = math.sqrt(obs.qx * obs.qx + obs.qy * obs.qy + obs.qz * obs.qz + obs.qw * obs.qw)
         if n != 1.0:
             obs.qx, obs.qy, obs.qz, obs.qw = obs.qx / n, obs.qy / n, obs.qz / n, obs.qw / n
+        return True
+
+    def published(self, obs: Observation, now_ns: int) -> None:
+        """An accepted `obs` was sent at `now_ns` (it may be held a while after `accept`)."""
         self.health.published(obs, now_ns)
         self.accepted += 1
-        return True
 
     def report(
         self,

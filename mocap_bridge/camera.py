@@ -26,7 +26,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 from mocap_bridge.config import Dropouts, Emulation
-from mocap_bridge.observation import Observation
+from mocap_bridge.observation import Frame, Observation
 
 _MAX_TURN_DT_S = 0.2  # [s] truth samples further apart than this give no turn rate
 CATCH_UP_S = 0.05  # [s] a late caller still gets the exposures it missed within this
@@ -105,11 +105,14 @@ class Occlusion:
 class EmulatedCamera:
     """Frames of the listed bodies on a clock grid starting at `start_ns`.
 
-    Call `step(now_ns, truth)` at or after `next_event_ns()`: it exposes the frames that are
-    due and returns the frames whose latency has passed, oldest first. A caller that fell
-    behind (descheduled, say) still gets the exposures of the last `CATCH_UP_S`, the truth
-    carried back to each one's exposure time, released late; older ones are skipped and
-    counted (a camera would have taken them, but they would be stale by now).
+    `expose(now_ns, truth)`, called at or after `next_exposure_ns()`, takes the exposures that
+    are due and returns them as frames with their release times: the bridge prepares a frame's
+    messages during its latency and sends them on release. `step(now_ns, truth)`, called at or
+    after `next_event_ns()`, does the holding itself and returns the observations whose
+    latency has passed, oldest first. A caller that fell behind (descheduled, say) still gets
+    the exposures of the last `CATCH_UP_S`, the truth carried back to each one's exposure
+    time, released late; older ones are skipped and counted (a camera would have taken them,
+    but they would be stale by now).
     """
 
     def __init__(
@@ -135,7 +138,7 @@ class EmulatedCamera:
         self._latency_rng = random.Random(f"latency:{seed}")
         self._next_k = 0
         self._last_release_ns = 0
-        self._pending: deque[tuple[int, list[Observation]]] = deque()  # (release, frame)
+        self._pending: deque[Frame] = deque()  # exposed by `step`, not yet released
         self.exposures = 0
         self.skipped = 0  # exposures skipped because the caller was too late for them
         self.occluded = 0  # body-frames hidden by an occlusion burst
@@ -150,22 +153,26 @@ class EmulatedCamera:
 
     def next_event_ns(self) -> int:
         due = self.exposure_ns(self._next_k)
-        return min(due, self._pending[0][0]) if self._pending else due
+        return min(due, self._pending[0].release_ns) if self._pending else due
+
+    def expose(self, now_ns: int, truth: Mapping[str, TruthState]) -> list[Frame]:
+        """The frames exposed since the last call (none before `next_exposure_ns()`)."""
+        if now_ns < self.exposure_ns(self._next_k):
+            return []
+        last = (now_ns - self.start_ns) // self.period_ns
+        first = max(self._next_k, last - self._catch_up + 1)
+        self.skipped += first - self._next_k
+        self._next_k = last + 1
+        return [self._expose(k, truth) for k in range(first, last + 1)]
 
     def step(self, now_ns: int, truth: Mapping[str, TruthState]) -> list[Observation]:
-        if now_ns >= self.exposure_ns(self._next_k):
-            last = (now_ns - self.start_ns) // self.period_ns
-            first = max(self._next_k, last - self._catch_up + 1)
-            self.skipped += first - self._next_k
-            for k in range(first, last + 1):
-                self._expose(k, truth)
-            self._next_k = last + 1
+        self._pending.extend(self.expose(now_ns, truth))
         out: list[Observation] = []
-        while self._pending and self._pending[0][0] <= now_ns:
-            out.extend(self._pending.popleft()[1])
+        while self._pending and self._pending[0].release_ns <= now_ns:
+            out.extend(self._pending.popleft().observations)
         return out
 
-    def _expose(self, k: int, truth: Mapping[str, TruthState]) -> None:
+    def _expose(self, k: int, truth: Mapping[str, TruthState]) -> Frame:
         t_ns = self.exposure_ns(k)
         latency = self._latency_ns
         if self._jitter_ns:
@@ -201,4 +208,4 @@ class EmulatedCamera:
                     body, k, t_ns, latency, x, y, z, 0.0, 0.0, math.sin(half), math.cos(half)
                 )
             )
-        self._pending.append((release, frame))
+        return Frame(release, frame)

@@ -16,6 +16,8 @@ import logging
 import sys
 import threading
 import time
+from collections import deque
+from dataclasses import dataclass
 from typing import Any
 
 import msgspec
@@ -27,10 +29,11 @@ from minicity.shell import setup_logging, stop_event
 from mocap_bridge.bridge import BridgeCore
 from mocap_bridge.config import BridgeConfig, check
 from mocap_bridge.messages import frame_transform, mocap_pose, pose_in_frame
-from mocap_bridge.observation import Observation
+from mocap_bridge.observation import Frame, Observation
 from mocap_bridge.scene import SceneBuilder
 from mocap_bridge.source import BACKENDS, PoseSource, open_source
 from schemas import codec
+from schemas.header import Header
 from schemas.keys import MOCAP, MOCAP_HEALTH, SCENE, VIZ_POSE, VIZ_TF, check_chunk
 from schemas.mocap import MocapHealth
 from schemas.vehicle import MocapPose, MocapScene
@@ -38,14 +41,6 @@ from schemas.vehicle import MocapPose, MocapScene
 log = logging.getLogger("mocap_bridge")
 
 _IDLE_NS = 20_000_000  # [ns] longest wait when no event is due (to notice a stop)
-
-# Zenoh settings the bridge needs unless the link config says otherwise. Poses are express
-# (sent unbatched, as the registry says) and come in bursts of one per body per frame; with
-# Zenoh's default of 2 queued batches per priority every put of a burst waits for the
-# transmit thread to write the one before (≈ 60 µs each under load). 16 (Zenoh's maximum)
-# lets a burst be queued at once: measured at 60 bodies, half the bridge's CPU.
-ZENOH_DEFAULTS: dict[str, Any] = {"transport/link/tx/queue/size/data": 16}
-
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("config", help="bridge config file (YAML): bodies, source, camera model")
@@ -90,6 +85,19 @@ def load_config(args: argparse.Namespace) -> BridgeConfig:
     return check(convert(data, BridgeConfig, where), where)
 
 
+_UNSTAMPED = Header("", 0, 0)  # a prepared pose's header until the publisher stamps it
+
+
+@dataclass(slots=True)
+class _Outgoing:
+    """A frame's accepted poses (headers to come) and encoded Foxglove twins, to send on
+    release."""
+
+    release_ns: int
+    poses: list[tuple[Observation, MocapPose]]
+    viz: list[tuple[Publisher[Any], bytes]]
+
+
 class BridgeShell:
     """Publishers per body, the loop, and the health report; the decisions are the core's."""
 
@@ -116,31 +124,65 @@ class BridgeShell:
         self._next_scene_ns = 0
         self._scene_builder = SceneBuilder()
         self._health_period_ns = round(1e9 / cfg.health.publish_hz)
+        self._outgoing: deque[_Outgoing] = deque()  # prepared frames, in release order
         self.last_health: MocapHealth | None = None
 
     def step(self, now_ns: int) -> int:
-        """Publish what the source has ready; the number of poses published."""
-        encode = codec.encode
-        viz: list[Observation] = []
+        """Prepare the frames the source has, send those released by now; the poses sent."""
+        for frame in self.source.poll(now_ns):
+            out = self._prepare(frame, now_ns)
+            if frame.release_ns <= now_ns:  # a real system's frame: available already
+                self._send(out, now_ns)
+            elif out.poses:  # the camera's frames come in release order
+                self._outgoing.append(out)
         n = 0
-        for obs in self.source.poll(now_ns):
-            if not self.core.accept(obs, now_ns):
-                continue
-            pub = self._pose[obs.body]
-            pub.put_bytes(encode(mocap_pose(obs, pub.header())))
-            n += 1
-            self._scene_builder.add(obs)
-            every = self._viz_every.get(obs.body)
-            if every and obs.frame % every[0] == every[1]:
-                viz.append(obs)
+        while self._outgoing and self._outgoing[0].release_ns <= now_ns:
+            n += self._send(self._outgoing.popleft(), now_ns)
         if self._scene_period_ns and now_ns >= self._next_scene_ns and self._scene_builder.latest:
             self._next_scene_ns = now_ns + self._scene_period_ns
             self._scene.put(self._scene_builder.message(self._scene.header()))
-        frame_id = self.cfg.viz.frame_id
-        for obs in viz:  # after every pose of the frame: they are what consumers wait for
-            self._viz_pose[obs.body].put_bytes(encode(pose_in_frame(obs, frame_id)))
-            self._viz_tf[obs.body].put_bytes(encode(frame_transform(obs, frame_id)))
         return n
+
+    def next_event_ns(self) -> int | None:
+        """The source's next event or the next release, whichever is first."""
+        due = self.source.next_event_ns()
+        if self._outgoing:
+            release = self._outgoing[0].release_ns
+            return release if due is None else min(due, release)
+        return due
+
+    def _prepare(self, frame: Frame, now_ns: int) -> _Outgoing:
+        """Judge and build a frame's messages while it is held (all but the poses' headers):
+        on release only the sending is left, so the last body's pose is not late for the
+        work on the others'."""
+        encode = codec.encode
+        at = max(now_ns, frame.release_ns)  # the poses are judged as of their sending
+        out = _Outgoing(frame.release_ns, [], [])
+        frame_id = self.cfg.viz.frame_id
+        for obs in frame.observations:
+            if not self.core.accept(obs, at):
+                continue
+            out.poses.append((obs, mocap_pose(obs, _UNSTAMPED)))
+            every = self._viz_every.get(obs.body)
+            if every and obs.frame % every[0] == every[1]:
+                out.viz.append((self._viz_pose[obs.body], encode(pose_in_frame(obs, frame_id))))
+                out.viz.append((self._viz_tf[obs.body], encode(frame_transform(obs, frame_id))))
+        return out
+
+    def _send(self, out: _Outgoing, now_ns: int) -> int:
+        """The poses first, then the bookkeeping and the Foxglove twins nobody waits for."""
+        encode = codec.encode
+        pubs = self._pose
+        for obs, pose in out.poses:
+            pub = pubs[obs.body]
+            pose.header = pub.header()
+            pub.put_bytes(encode(pose))
+        for obs, _ in out.poses:
+            self.core.published(obs, now_ns)
+            self._scene_builder.add(obs)
+        for viz, payload in out.viz:
+            viz.put_bytes(payload)
+        return len(out.poses)
 
     def publish_health(self) -> MocapHealth:
         truth, system = self.source.counters()
@@ -174,7 +216,7 @@ class BridgeShell:
             if end_ns and now >= end_ns:
                 break
             deadline = min(now + _IDLE_NS, next_health)
-            due = self.source.next_event_ns()
+            due = self.next_event_ns()
             if due is not None:
                 deadline = min(deadline, due)
             if end_ns:
@@ -206,9 +248,7 @@ def run(args: argparse.Namespace) -> int:
     setup_logging(args.verbose)
     cfg = load_config(args)
     stop = stop_event()
-    lcfg = link_config(args)
-    lcfg = msgspec.structs.replace(lcfg, zenoh={**ZENOH_DEFAULTS, **lcfg.zenoh})
-    with Link(lcfg, "mocap", args.id) as link, open_source(cfg, link) as source:
+    with Link(link_config(args), "mocap", args.id) as link, open_source(cfg, link) as source:
         shell = BridgeShell(cfg, link, source)
         link.ready()
         ready = {"ready": link.node, "source": cfg.source, "bodies": len(cfg.bodies)}

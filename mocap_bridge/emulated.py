@@ -26,7 +26,7 @@ import msgspec
 from minicity.ratelog import RateLimitedLog
 from mocap_bridge.camera import EmulatedCamera, TruthState, follow_truth
 from mocap_bridge.config import BridgeConfig, SourceKind
-from mocap_bridge.observation import Observation
+from mocap_bridge.observation import Frame
 from mocap_bridge.source import PoseSource
 from schemas import codec
 from schemas.keys import TRUTH
@@ -102,12 +102,14 @@ class EmulatedSource(PoseSource):
         return "received"
 
     def next_event_ns(self) -> int | None:
-        return self.camera.next_event_ns()
+        return self.camera.next_exposure_ns()
 
-    def poll(self, now_ns: int) -> list[Observation]:
-        if now_ns >= self.camera.next_exposure_ns():  # only then is the newest truth needed:
-            self._drain()  # a wake-up that only releases frames publishes them at once
-        return self.camera.step(now_ns, self._truth)
+    def poll(self, now_ns: int) -> list[Frame]:
+        """The frames exposed by now (each released by the shell after its latency)."""
+        if now_ns < self.camera.next_exposure_ns():
+            return []
+        self._drain()  # the newest truth, right before the exposure
+        return self.camera.expose(now_ns, self._truth)
 
     def counters(self) -> tuple[dict[str, int], dict[str, int]]:
         out = dict(self._counts)

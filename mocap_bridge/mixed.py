@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING, ClassVar
 
 from mocap_bridge.config import BridgeConfig, SourceKind
 from mocap_bridge.emulated import EmulatedSource
-from mocap_bridge.observation import Observation
+from mocap_bridge.observation import Frame
 from mocap_bridge.source import PoseSource
 from mocap_bridge.system import SystemSource
 
@@ -40,7 +40,7 @@ class MixedSource(PoseSource):
         """Real frames arrive any time: wait on them, up to the emulated camera's next event."""
         self.real.wait(deadline_ns)
 
-    def poll(self, now_ns: int) -> list[Observation]:
+    def poll(self, now_ns: int) -> list[Frame]:
         return self.real.poll(now_ns) + self.virtual.poll(now_ns)
 
     def counters(self) -> tuple[dict[str, int], dict[str, int]]:

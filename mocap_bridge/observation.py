@@ -28,6 +28,15 @@ class Observation:
     origin: Origin = "virtual"
 
 
+@dataclass(slots=True)
+class Frame:
+    """One capture frame's observations and when they become available (Unix ns): a camera
+    system computes poses during its latency, so a frame is known before it may be sent."""
+
+    release_ns: int
+    observations: list[Observation]
+
+
 def yaw_quaternion(yaw: float) -> tuple[float, float, float, float]:
     """(x, y, z, w) of a rotation by `yaw` [rad] about +z (roll and pitch zero)."""
     half = 0.5 * yaw

@@ -19,7 +19,7 @@ import time
 from typing import TYPE_CHECKING, ClassVar
 
 from mocap_bridge.config import BridgeConfig, SourceKind
-from mocap_bridge.observation import Observation
+from mocap_bridge.observation import Frame
 
 if TYPE_CHECKING:
     from minicity.link import Link
@@ -58,8 +58,8 @@ class PoseSource(abc.ABC):
             time.sleep(delay)
 
     @abc.abstractmethod
-    def poll(self, now_ns: int) -> list[Observation]:
-        """Everything ready by `now_ns`, oldest first."""
+    def poll(self, now_ns: int) -> list[Frame]:
+        """The frames known by `now_ns`, oldest first; each is sent at its release time."""
 
     def counters(self) -> tuple[dict[str, int], dict[str, int]]:
         """(truth counters, real-system counters) for the health report."""

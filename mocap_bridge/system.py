@@ -26,7 +26,7 @@ import msgspec
 from minicity.errors import InputError
 from minicity.ratelog import RateLimitedLog
 from mocap_bridge.config import BridgeConfig, SourceKind
-from mocap_bridge.observation import Observation
+from mocap_bridge.observation import Frame, Observation
 from mocap_bridge.reader import MAX_MESSAGE_BYTES, ReaderFrame, ReaderStatus, decoder
 from mocap_bridge.source import PoseSource
 
@@ -158,14 +158,15 @@ class SystemSource(PoseSource):
         elif delay > 0:
             select.select([self._reader.sock], [], [], delay)
 
-    def poll(self, now_ns: int) -> list[Observation]:
-        out: list[Observation] = []
+    def poll(self, now_ns: int) -> list[Frame]:
+        """The reader's frames, available now (the system's latency has passed already)."""
+        out: list[Frame] = []
         if self._reader is not None:
             self._drain(self._reader, now_ns, out)
         self._watch(now_ns)
         return out
 
-    def _drain(self, r: _Reader, now_ns: int, out: list[Observation] | None = None) -> None:
+    def _drain(self, r: _Reader, now_ns: int, out: list[Frame] | None = None) -> None:
         while True:
             try:
                 payload = r.sock.recv(MAX_MESSAGE_BYTES, socket.MSG_DONTWAIT)
@@ -183,7 +184,7 @@ class SystemSource(PoseSource):
             if isinstance(msg, ReaderStatus):
                 self._on_status(r, msg)
             elif out is not None:
-                self._on_frame(msg, out)
+                out.append(Frame(now_ns, self._on_frame(msg)))
 
     def _on_status(self, r: _Reader, msg: ReaderStatus) -> None:
         if msg.state == "connected":
@@ -193,8 +194,9 @@ class SystemSource(PoseSource):
             self._counts["errors"] += 1
             self._ratelog.warning("connect", "motion-capture connect failed: %s", msg.detail)
 
-    def _on_frame(self, msg: ReaderFrame, out: list[Observation]) -> None:
+    def _on_frame(self, msg: ReaderFrame) -> list[Observation]:
         c = self._counts
+        out: list[Observation] = []
         c["frames"] += 1
         self._frame += 1
         self._last_frame_ns = msg.recv_ns
@@ -211,6 +213,7 @@ class SystemSource(PoseSource):
                     body, self._frame, capture, self._latency_ns, x, y, z, qx, qy, qz, qw, "real"
                 )
             )
+        return out
 
     def counters(self) -> tuple[dict[str, int], dict[str, int]]:
         return {}, dict(self._counts)

@@ -79,8 +79,10 @@ class Token(_Pattern):
     """A liveliness token: present while its process lives."""
 
 
+# Not express: a router forwards a burst of bodies' truth to the mocap bridge in a few
+# segments instead of one each (60 bodies at 100 Hz: the bridge 45 → 25–28 % of a core).
 TRUTH = Topic("truth/{body}", type=vehicle.TruthPose, schema_name="minicity.TruthPose",
-              reliable=False, express=True)
+              reliable=False)
 # Not express: a frame's poses go out in one batch (express, 60 bodies were 60 writes, and a
 # full transmit queue stalled `put` for up to 11 ms; batched, 1.3 ms at most).
 MOCAP = Topic("mocap/{body}", type=vehicle.MocapPose, schema_name="minicity.MocapPose",

@@ -273,6 +273,8 @@ def test_bridge_core_counts_rejections_per_body_and_normalises():
     core = BridgeCore(cfg)
     good = Observation("a", 1, T0, 0, 0, 0, 0, 0, 0, 0, 1.02)
     assert core.accept(good, T0) and good.qw == pytest.approx(1.0)
+    assert core.accepted == 0  # counted when it is sent
+    core.published(good, T0)
     assert not core.accept(Observation("a", 2, T0 + 10 * MS, 0, 5, 0, 0, 0, 0, 0, 1), T0)
     assert not core.accept(Observation("zz", 3, T0, 0, 0, 0, 0, 0, 0, 0, 1), T0)
     msg, _ = core.report(Header("mocap/t", 0, T0 + 20 * MS), True, {}, {})

@@ -8,8 +8,9 @@ dropouts, and this process subscribes to every pose. Measured over `--duration` 
 
 - `p99_latency_ms`: receipt − capture time − the pose's own `latency_ns` (the configured
   latency), i.e. what the bridge and the link add between the exposure — for which the truth
-  is carried forward — and the pose reaching a subscriber in another process; split into
-  `p99_in_bridge_ms` (due → put, from the pose's header stamp) and `p99_on_link_ms`;
+  is carried forward — and the pose reaching a subscriber in another process (which stamps
+  each pose as it arrives and decodes them all at the end); split into `p99_in_bridge_ms`
+  (due → put, from the pose's header stamp) and `p99_on_link_ms` (put → arrival);
 - `cpu_pct`: the bridge process's CPU time over the window, in % of one core;
 - `rate_hz_min`: the fewest frames any body had in any whole second of capture time.
 """
@@ -28,6 +29,7 @@ from minicity.bench import emit
 from minicity.link import Link
 from minicity.localnet import LocalNet
 from minicity.probe import percentile
+from schemas import codec
 from schemas.keys import MOCAP
 from schemas.vehicle import MocapPose
 
@@ -67,24 +69,21 @@ def _rates(samples: list[tuple[int, str, int, int, int]], rate: float) -> list[i
 
 
 def run(args: argparse.Namespace) -> int:
-    samples: list[tuple[int, str, int, int, int]] = []  # recv, body, frame, capture, latency
-    sent: list[int] = []  # the header stamp: when the bridge put the pose
-    lock = threading.Lock()
+    received: list[tuple[int, bytes]] = []  # (receipt, payload)
     recording = threading.Event()
 
-    def on_pose(m: MocapPose) -> None:
-        now = time.time_ns()
+    def on_pose(_key: str, payload: bytes, now: int) -> None:
+        """Stamped as it arrives and kept as bytes: decoding waits for the end, so the 60th
+        pose of a frame is not stamped late for the decoding of the 59 before it."""
         if recording.is_set():
-            with lock:
-                samples.append((now, m.body, m.frame, m.capture_ns, m.latency_ns))
-                sent.append(m.header.stamp_ns)
+            received.append((now, payload))
 
     with LocalNet() as net:
         cfg = net.group.log_dir / "mocap.yaml"
         cfg.write_text(_config(args.bodies, args.rate, args.latency_ms, args.viz_rate))
         run_s = args.warmup + args.duration
         with Link(net.config, "bench", "mocap") as link:
-            link.subscribe(MOCAP, on_pose)
+            link.subscribe_bytes(link.keys.expr(MOCAP), on_pose)
             link.ready()
             truth = net.group.spawn("truth", [
                 sys.executable, "-m", "mocap_bridge.truthgen", "--bodies", str(args.bodies),
@@ -102,6 +101,10 @@ def run(args: argparse.Namespace) -> int:
             recording.clear()
             net.group.wait(bridge, 30)
             summary = bridge.last_json()
+    decode = codec.decoder(MocapPose).decode
+    poses = [(recv, decode(payload)) for recv, payload in received]
+    samples = [(recv, m.body, m.frame, m.capture_ns, m.latency_ns) for recv, m in poses]
+    sent = [m.header.stamp_ns for _, m in poses]  # when the bridge put the pose
     busy = (cpu1.user + cpu1.system) - (cpu0.user + cpu0.system)
     extra_ms = sorted((r - c - lat) / 1e6 for r, _, _, c, lat in samples)
     in_bridge_ms = sorted(
@@ -121,8 +124,10 @@ def run(args: argparse.Namespace) -> int:
         "p50_latency_ms": round(percentile(extra_ms, 0.50), 3),
         "p99_latency_ms": round(percentile(extra_ms, 0.99), 3),
         "max_latency_ms": round(extra_ms[-1], 3) if extra_ms else 0.0,
-        "p99_in_bridge_ms": round(percentile(in_bridge_ms, 0.99), 3),  # due → put
-        "p99_on_link_ms": round(percentile(on_link_ms, 0.99), 3),  # put → subscriber's callback
+        "p50_in_bridge_ms": round(percentile(in_bridge_ms, 0.50), 3),  # due → put
+        "p99_in_bridge_ms": round(percentile(in_bridge_ms, 0.99), 3),
+        "p50_on_link_ms": round(percentile(on_link_ms, 0.50), 3),  # put → subscriber's callback
+        "p99_on_link_ms": round(percentile(on_link_ms, 0.99), 3),
         "cpu_pct": round(100 * busy / (t1 - t0), 1),
         "rate_hz_min": min(rates),
         "rate_hz_mean": round(sum(rates) / len(rates), 2),
