@@ -2,10 +2,10 @@
 
 The shell around `onboard.AgentCore`: Zenoh brings the car's mocap pose, its reference, manual
 commands and e-stop; the CAN bus brings the motor controller's status. The control step runs
-once per control period (50 Hz by default), triggered by a fresh pose so that a pose turns into
-a motor command within about a millisecond, or when no pose came for 1.5 periods (the
-watchdogs still act). An e-stop brakes at once, outside the loop. Status goes
-out at 10 Hz; at exit the agent prints its timing as JSON.
+once per control period (50 Hz by default), triggered by a fresh pose and run in the thread
+that delivers it, so that a pose turns into a motor command within about a millisecond, or by
+the loop when no pose came for 1.5 periods (the watchdogs still act). An e-stop brakes at once,
+outside the loop. Status goes out at 10 Hz; at exit the agent prints its timing as JSON.
 """
 
 from __future__ import annotations
@@ -68,8 +68,8 @@ class AgentShell:
         self.bus = bus
         self.vesc_id = vesc_id
         self.period_ns = int(1e9 / rate_hz)
-        self.lock = threading.Lock()
-        self.pose_event = threading.Event()
+        self.lock = threading.Lock()  # the core's state
+        self._step_lock = threading.Lock()  # one step at a time, from either thread
         self.status: Publisher[VehicleStatus] = link.publisher(STATUS, car=core.car_id)
         self.can_tx = 0
         self.can_rx = 0
@@ -80,6 +80,7 @@ class AgentShell:
         self.e2e_ms: deque[float] = deque(maxlen=200_000)
         self._pose_consumed_ns = 0
         self._last_step_ns = 0
+        self._start_ns = time.time_ns()
         self._servo_counter = 0
         self._next_status_ns = 0
 
@@ -88,7 +89,7 @@ class AgentShell:
         with self.lock:
             self.core.on_pose(pose)
         if time.time_ns() - self._last_step_ns >= self.period_ns * 3 // 4:
-            self.pose_event.set()  # a step is due: wake the loop (else it would only wait on)
+            self._step_if_due()  # here, in Zenoh's thread: waking the loop's costs a hand-off
 
     def on_reference(self, ref: Reference) -> None:
         with self.lock:
@@ -138,20 +139,30 @@ class AgentShell:
     def run(self, stop: threading.Event) -> None:
         """Step on a fresh pose once at least 3/4 of a period has passed since the last step
         (at 100 Hz mocap and 50 Hz control: every other pose), or after 1.5 periods without
-        one. A step is on time if it comes at most 1.25 periods after the one before."""
-        period = self.period_ns
-        last = 0
+        one. A pose's step runs in the thread that delivers it; this loop runs the steps of
+        the deadline. A step is on time if it comes at most 1.25 periods after the one before."""
+        self._start_ns = time.time_ns()
         while not stop.is_set():
+            delay = self._deadline_ns() - time.time_ns()
+            if delay > 0:
+                stop.wait(delay / 1e9)  # then look again: a pose may have stepped meanwhile
+                continue
+            self._step_if_due()
+
+    def _deadline_ns(self) -> int:
+        last = self._last_step_ns
+        return last + self.period_ns * 3 // 2 if last else self._start_ns + self.period_ns
+
+    def _step_if_due(self) -> None:
+        period = self.period_ns
+        with self._step_lock:
             now = time.time_ns()
-            deadline = last + period * 3 // 2 if last else now + period
-            self.pose_event.wait(max(0.0, (deadline - now) / 1e9))
-            self.pose_event.clear()
-            now = time.time_ns()
+            last = self._last_step_ns
             with self.lock:
                 pose = self.core.pose
                 fresh = pose is not None and pose.capture_ns > self._pose_consumed_ns
-                if not ((fresh and now - last >= period * 3 // 4) or now >= deadline):
-                    continue
+                if not ((fresh and now - last >= period * 3 // 4) or now >= self._deadline_ns()):
+                    return
                 cmd = self.core.step(now)
                 if fresh and pose is not None:
                     self._pose_consumed_ns = pose.capture_ns
@@ -162,7 +173,7 @@ class AgentShell:
             self.steps += 1
             if not last or now - last <= period * 5 // 4:
                 self.on_time += 1
-            last = self._last_step_ns = now
+            self._last_step_ns = now
             if sent >= self._next_status_ns:
                 self._next_status_ns = sent + STATUS_PERIOD_NS
                 self._publish_status()
