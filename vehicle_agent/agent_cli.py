@@ -81,6 +81,7 @@ class AgentShell:
         self._pose_consumed_ns = 0
         self._last_step_ns = 0
         self._start_ns = time.time_ns()
+        self._running = False  # poses step the car only while the loop runs
         self._servo_counter = 0
         self._next_status_ns = 0
 
@@ -88,7 +89,7 @@ class AgentShell:
     def on_pose(self, pose: MocapPose) -> None:
         with self.lock:
             self.core.on_pose(pose)
-        if time.time_ns() - self._last_step_ns >= self.period_ns * 3 // 4:
+        if self._running and time.time_ns() - self._last_step_ns >= self.period_ns * 3 // 4:
             self._step_if_due()  # here, in Zenoh's thread: waking the loop's costs a hand-off
 
     def on_reference(self, ref: Reference) -> None:
@@ -142,12 +143,16 @@ class AgentShell:
         one. A pose's step runs in the thread that delivers it; this loop runs the steps of
         the deadline. A step is on time if it comes at most 1.25 periods after the one before."""
         self._start_ns = time.time_ns()
-        while not stop.is_set():
-            delay = self._deadline_ns() - time.time_ns()
-            if delay > 0:
-                stop.wait(delay / 1e9)  # then look again: a pose may have stepped meanwhile
-                continue
-            self._step_if_due()
+        self._running = True
+        try:
+            while not stop.is_set():
+                delay = self._deadline_ns() - time.time_ns()
+                if delay > 0:
+                    stop.wait(delay / 1e9)  # then look again: a pose may have stepped meanwhile
+                    continue
+                self._step_if_due()
+        finally:
+            self._running = False
 
     def _deadline_ns(self) -> int:
         last = self._last_step_ns
