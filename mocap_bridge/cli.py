@@ -129,13 +129,13 @@ class BridgeShell:
 
     def step(self, now_ns: int) -> int:
         """Prepare the frames the source has, send those released by now; the poses sent."""
+        n = 0
         for frame in self.source.poll(now_ns):
             out = self._prepare(frame, now_ns)
             if frame.release_ns <= now_ns:  # a real system's frame: available already
-                self._send(out, now_ns)
+                n += self._send(out, now_ns)
             elif out.poses:  # the camera's frames come in release order
                 self._outgoing.append(out)
-        n = 0
         while self._outgoing and self._outgoing[0].release_ns <= now_ns:
             n += self._send(self._outgoing.popleft(), now_ns)
         if self._scene_period_ns and now_ns >= self._next_scene_ns and self._scene_builder.latest:
