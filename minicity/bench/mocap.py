@@ -1,10 +1,11 @@
 """`minicity bench mocap --bodies 60 --json`: the emulated mocap bridge at full load.
 
 Three processes on a private loopback network: a truth process publishes TruthPose for every
-body at `--truth-rate` (standing in for the car emulators), the bridge runs the emulated
-camera at `--rate` with the default noise, `--latency-ms` of emulated latency and no
-dropouts, and this process subscribes to every pose. Measured over `--duration` seconds after
-`--warmup`:
+body at `--truth-rate` (standing in for the car emulators, but all bodies at the same instant,
+which routers batch; 60 emulators at their own phases cost the bridge more: docs/mocap.md),
+the bridge runs the emulated camera at `--rate` with the default noise, `--latency-ms` of
+emulated latency and no dropouts, and this process subscribes to every pose. Measured over
+`--duration` seconds after `--warmup`:
 
 - `p99_latency_ms`: receipt − capture time − the pose's own `latency_ns` (the configured
   latency), i.e. what the bridge and the link add between the exposure — for which the truth
