@@ -67,6 +67,14 @@ def zenoh_config(cfg: LinkConfig) -> zenoh.Config:
     return zc
 
 
+def in_network_thread(fn: Callable[[zenoh.Sample], None]) -> zenoh.handlers.Callback:
+    """`fn` called in the Zenoh thread that received the sample. zenoh-python's default runs a
+    Python callback in a thread of its own, fed through a channel: one more wake-up and GIL
+    hand-off per message (measured: 15 cars' agents 4.8 → 4.3 % of a core each). So a callback
+    must be short and must never wait on Zenoh (no request): it would hold up its link."""
+    return zenoh.handlers.Callback(fn, indirect=False)
+
+
 class Publisher(Generic[T]):
     """Sends one topic's messages on one key; stamps headers with `header()`.
 
@@ -145,6 +153,8 @@ class Publisher(Generic[T]):
 
 class Subscription(Generic[T]):
     """Receives one topic on a key expression, through the fault layer, decoded and validated.
+    The callback runs in Zenoh's network thread (`in_network_thread`): it hands work on, it
+    does not wait.
 
     Counters live in `stats`; `handle()` is the whole receive pipeline (also used by benchmarks).
     """
@@ -166,7 +176,7 @@ class Subscription(Generic[T]):
         self._max = link.config.max_payload_bytes
         stream = f"sub:{expr}:{len(link._subscriptions)}"  # stable: seeds repeat run to run
         self._faults = link.faults.channel(stream, "receive") if apply_faults else None
-        self._sub = link.session.declare_subscriber(expr, self._on_sample)
+        self._sub = link.session.declare_subscriber(expr, in_network_thread(self._on_sample))
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
         try:
@@ -286,7 +296,7 @@ class ByteTap:
             self.stats.delivered += 1
             fn(str(sample.key_expr), sample.payload.to_bytes(), now)
 
-        self._sub = link.session.declare_subscriber(expr, on_sample)
+        self._sub = link.session.declare_subscriber(expr, in_network_thread(on_sample))
 
     def close(self) -> None:
         try:
@@ -383,7 +393,8 @@ class Link:
         apply_faults: bool = True,
         **params: str,
     ) -> Subscription[T]:
-        """Subscribe to `topic`; parameters left out match every value."""
+        """Subscribe to `topic`; parameters left out match every value. `callback` runs in
+        Zenoh's network thread: short, and never waiting on Zenoh."""
         sub = Subscription(self, topic, self.keys.expr(topic, **params), callback, apply_faults)
         self._subscriptions.append(sub)
         self._closeables.append(sub)
