@@ -122,28 +122,16 @@ def _run_car(car_id: str, pose: tuple[float, float, float], i: int,
         log.info("car %s: %d frames taken, %d rejected", car_id, car.received, car.rejected)
 
 
-# A 1 Mbit/s CAN bus carries at most about 9,000 frames a second, 90 in a 10 ms tick; a flood
-# beyond that waits in the socket (and is dropped there) rather than stall the physics.
-BUS_FRAMES_PER_TICK = 128
-
-
 def _loop(car: VirtualCar, bus: can.BusABC, truth: Publisher[TruthPose], body_name: str,
           args: argparse.Namespace, stop: threading.Event) -> None:
-    """Wake at the truth rate: apply the commands that came since the last wake-up, integrate
-    the physics up to now in steps of 1/physics_hz, send the status frames due and the truth.
-    The physics of an interval is integrated at its end, so a command applied the moment it
-    arrives acts exactly as one applied here; waking for each would cost a wake-up per frame."""
+    """Wake at the truth rate and integrate the physics in steps of 1/physics_hz in between;
+    between wake-ups, wait on the bus, so a command is applied the moment it arrives."""
     dt = 1.0 / args.physics_hz
     steps = max(1, round(args.physics_hz / args.truth_hz))
     period = steps * dt
     next_tick = time.monotonic()
     while not stop.is_set():
         now = time.monotonic()
-        for _ in range(BUS_FRAMES_PER_TICK):
-            if (msg := bus.recv(0)) is None:
-                break
-            for reply in car.receive(msg, now):
-                bus.send(reply)
         for i in range(steps):
             t = now - (steps - 1 - i) * dt
             car.step(dt, t)
@@ -154,5 +142,8 @@ def _loop(car: VirtualCar, bus: can.BusABC, truth: Publisher[TruthPose], body_na
         next_tick += period
         if next_tick < time.monotonic() - 0.1:  # far behind (machine stalled): skip ahead
             next_tick = time.monotonic()
-        if (wait := next_tick - time.monotonic()) > 0:
-            stop.wait(wait)
+        while (wait := next_tick - time.monotonic()) > 0:
+            msg = bus.recv(wait)
+            if msg is not None:
+                for reply in car.receive(msg, time.monotonic()):
+                    bus.send(reply)
