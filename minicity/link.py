@@ -70,8 +70,8 @@ def zenoh_config(cfg: LinkConfig) -> zenoh.Config:
 def in_network_thread(fn: Callable[[zenoh.Sample], None]) -> zenoh.handlers.Callback:
     """`fn` called in the Zenoh thread that received the sample. zenoh-python's default runs a
     Python callback in a thread of its own, fed through a channel: one more wake-up and GIL
-    hand-off per message (measured: 15 cars' agents 4.8 → 4.3 % of a core each). So a callback
-    must be short and must never wait on Zenoh (no request): it would hold up its link."""
+    hand-off per message (`bench e2e --cars 1` p50 0.97 → 0.88 ms, docs/performance.md). So a
+    callback must be short and must never wait on Zenoh (no request): it holds up its link."""
     return zenoh.handlers.Callback(fn, indirect=False)
 
 
@@ -287,8 +287,7 @@ class ByteTap:
     decoding, faults or queue: for a benchmark that must stamp an arrival before any work on it
     (decoding a burst one by one would stamp its last message late). It runs in zenoh-python's
     callback thread, not the network thread: there, each of a frame's 60 poses waited for the
-    GIL and held up the ones behind it (`bench mocap` p99 3.4 ms against 2.9 before;
-    in its own thread 2.6 against 3.0; medians, side by side)."""
+    GIL and held up the ones behind it (`bench mocap` p99 3.37 against 2.88 ms, 4 runs each)."""
 
     def __init__(self, link: Link, expr: str, fn: Callable[[str, bytes, int], None]) -> None:
         self.stats = SubscriptionStats(key=expr)
