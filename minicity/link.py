@@ -409,6 +409,7 @@ class Link:
         return sub
 
     def subscribe_bytes(self, expr: str, fn: Callable[[str, bytes, int], None]) -> ByteTap:
+        """Raw bytes on `expr`, stamped on arrival, for benchmarks (see `ByteTap`)."""
         tap = ByteTap(self, expr, fn)
         self._subscriptions.append(tap)
         self._closeables.append(tap)
