@@ -26,6 +26,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "mocap": ("minicity.bench.mocap", "mocap bridge latency, rate and CPU with 60 bodies"),
     "aerial": ("minicity.bench.aerial", "Zenoh command → MAVLink setpoint latency, N drones"),
     "fleet": ("minicity.bench.fleet", "50 cars + 10 drones in real time: deadlines, mocap, log"),
+    "host": ("minicity.bench.host", "what this machine charges for waking a process"),
 }
 
 
