@@ -10,6 +10,7 @@ collisions and the minimum gap between car bodies (oriented rectangles), all fro
 
 from __future__ import annotations
 
+import itertools
 import math
 import statistics
 from bisect import bisect_left
@@ -42,7 +43,8 @@ from vehicle_agent.car import LAB_CAR
 NS = 1_000_000_000
 STOP_SPEED = 0.02  # [m/s] below this a car has stopped ...
 MOVING_SPEED = 0.05  # [m/s] ... once it has moved faster than this (no chatter at rest)
-SLOT_NS = 10_000_000  # truth is compared between cars in 10 ms slots
+SLOT_NS = 10_000_000  # truth is compared between cars every 10 ms, interpolated to that grid
+MAX_SAMPLE_GAP_NS = 100_000_000  # no interpolation across a longer gap in a body's truth
 
 
 Sample = tuple[int, float, float, float, float]  # t_ns, x, y, yaw, v
@@ -118,12 +120,29 @@ def with_speed(poses: list[tuple[int, float, float, float]], half: int = 5) -> l
     return out
 
 
+def on_grid(samples: list[Sample]) -> dict[int, tuple[float, float, float]]:
+    """A body's (x, y, yaw) at every multiple of SLOT_NS within its samples, interpolated
+    linearly between the two around it. Each emulator publishes truth at its own rate and
+    phase; on one grid, every pair of bodies is compared at the same instants."""
+    out: dict[int, tuple[float, float, float]] = {}
+    for (t0, x0, y0, a0, _), (t1, x1, y1, a1, _) in itertools.pairwise(samples):
+        if not 0 < t1 - t0 <= MAX_SAMPLE_GAP_NS:
+            continue
+        k = -(-t0 // SLOT_NS)  # the first grid instant at or after t0
+        while k * SLOT_NS < t1:
+            f = (k * SLOT_NS - t0) / (t1 - t0)
+            out[k] = (x0 + f * (x1 - x0), y0 + f * (y1 - y0),
+                      a0 + f * math.remainder(a1 - a0, math.tau))
+            k += 1
+    return out
+
+
 def gaps(truth: dict[str, list[Sample]]) -> tuple[float, int]:
     """(minimum gap between any two bodies [m], collisions: pairs starting to overlap)."""
-    slots: dict[int, dict[str, Sample]] = defaultdict(dict)
+    slots: dict[int, dict[str, tuple[float, float, float]]] = defaultdict(dict)
     for body, samples in truth.items():
-        for smp in samples:
-            slots[smp[0] // SLOT_NS][body] = smp
+        for k, pose in on_grid(samples).items():
+            slots[k][body] = pose
     min_gap, collisions = math.inf, 0
     touching: set[tuple[str, str]] = set()
     reach = LAB_CAR.length + LAB_CAR.width  # centres further apart cannot be closer than ...
@@ -131,13 +150,13 @@ def gaps(truth: dict[str, list[Sample]]) -> tuple[float, int]:
         cars = sorted(slots[slot].items())
         now_touching: set[tuple[str, str]] = set()
         for i in range(len(cars)):
-            bi, (_, xi, yi, yi_, _) = cars[i]
+            bi, (xi, yi, ai) = cars[i]
             for j in range(i + 1, len(cars)):
-                bj, (_, xj, yj, yj_, _) = cars[j]
+                bj, (xj, yj, aj) = cars[j]
                 centre = math.hypot(xi - xj, yi - yj)
                 if centre - reach > min_gap:
                     continue
-                g = body_gap(corners(xi, yi, yi_), corners(xj, yj, yj_))
+                g = body_gap(corners(xi, yi, ai), corners(xj, yj, aj))
                 min_gap = min(min_gap, g)
                 if g == 0.0:
                     now_touching.add((bi, bj))

@@ -127,6 +127,24 @@ def test_virtual_car_answers_ping_and_obeys_its_id_only():
     assert car.due_frames(0.001) == []  # not due again yet
 
 
+def test_virtual_car_acts_on_a_command_from_its_arrival_not_from_the_last_tick():
+    """The emulator integrates up to each frame's arrival before applying it: a command that
+    arrives 19 ms into a 20 ms truth period moves the car for 1 ms of that period, not 20."""
+    def moved(arrival: float) -> float:
+        car = VirtualCar(body=Body(BodyParams(speed_noise=0.0, yaw_noise=0.0)))
+        car.advance(0.0, 0.005)
+        car.advance(arrival, 0.005)
+        car.receive(cf.vesc_frame("VESC_SET_RPM", 1, ERPM=20000), arrival)
+        car.advance(0.020, 0.005)
+        return car.body.x
+    assert moved(0.019) < moved(0.010) < moved(0.001)
+    car = VirtualCar()
+    assert car.advance(1.0, 0.005) == [] and car.t == 1.0  # the first call sets the clock
+    frames = car.advance(1.0201, 0.005)  # 5 equal steps of at most 5 ms; status at 50 Hz
+    assert car.t == 1.0201 and len(frames) == 4
+    assert car.advance(1.0, 0.005) == [] and car.t == 1.0201  # time never runs backwards
+
+
 def test_trajectory_setpoint_matches_the_cubic_and_extrapolates():
     h = Header("t", 0, 0)
     ref = TrajectoryRef(h, 0, 10**12, "P", 1.0, 10**9, 11 * 10**9, -0.001, 0.02, 0.3, 0.0)

@@ -1,9 +1,10 @@
 """`minicity emulator --car 7`: one virtual car's hardware as its own process.
 
-Motor controller, servo and body physics stepped at `--physics-hz` (≥ 200 Hz) on a steady clock;
-commands come in and status goes out on the car's CAN bus, exactly as with the real parts; the
-body's ground truth is published on `<prefix>/truth/<body>` for the mocap emulator, the safety
-monitor and the recorder. It listens to nothing on Zenoh: it is hardware.
+Motor controller, servo and body physics integrated in steps of at most 1/`--physics-hz`
+(≥ 200 Hz), up to each frame's arrival and each truth tick; commands come in and status goes
+out on the car's CAN bus, exactly as with the real parts; the body's ground truth is published
+at `--truth-hz` on `<prefix>/truth/<body>` for the mocap emulator, the safety monitor and the
+recorder. It listens to nothing on Zenoh: it is hardware.
 """
 
 from __future__ import annotations
@@ -47,8 +48,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--yaw", type=float, default=0.0, help="start heading [deg]")
     parser.add_argument("--vesc-id", type=int, default=1)
     parser.add_argument("--physics-hz", type=float, default=200.0, help="integration rate")
-    parser.add_argument("--truth-hz", type=float, default=100.0,
-                        help="ground-truth rate; the process wakes this often")
+    parser.add_argument("--truth-hz", type=float, default=50.0,
+                        help="ground-truth rate; the process wakes this often (the mocap "
+                        "emulator carries truth forward to each exposure: docs/mocap.md)")
     parser.add_argument("--status-hz", type=float, default=50.0, help="VESC STATUS rate")
     parser.add_argument("--status4-hz", type=float, default=50.0)
     parser.add_argument("--status5-hz", type=float, default=50.0)
@@ -92,6 +94,8 @@ def run(args: argparse.Namespace) -> int:
     setup_logging()
     if args.physics_hz < 200:
         raise InputError("--physics-hz", "", f"must be ≥ 200, got {args.physics_hz}")
+    if not 0 < args.truth_hz <= args.physics_hz:
+        raise InputError("--truth-hz", "", f"must be > 0 and ≤ --physics-hz, got {args.truth_hz}")
     road = load_map(args.map) if args.map else None
     cars = [(car, start_pose(args, road, path, s)) for car, path, s in placements(args)]
     stop = stop_event()
@@ -124,19 +128,17 @@ def _run_car(car_id: str, pose: tuple[float, float, float], i: int,
 
 def _loop(car: VirtualCar, bus: can.BusABC, truth: Publisher[TruthPose], body_name: str,
           args: argparse.Namespace, stop: threading.Event) -> None:
-    """Wake at the truth rate and integrate the physics in steps of 1/physics_hz in between;
-    between wake-ups, wait on the bus, so a command is applied the moment it arrives."""
+    """Wake at the truth rate to publish the body's pose; between wake-ups, wait on the bus.
+    The physics is integrated up to each frame's arrival before the frame is applied, so a
+    command acts from the moment it arrives, whatever the truth rate."""
     dt = 1.0 / args.physics_hz
-    steps = max(1, round(args.physics_hz / args.truth_hz))
-    period = steps * dt
+    period = 1.0 / args.truth_hz
     next_tick = time.monotonic()
+    car.advance(next_tick, dt)
     while not stop.is_set():
         now = time.monotonic()
-        for i in range(steps):
-            t = now - (steps - 1 - i) * dt
-            car.step(dt, t)
-            for frame in car.due_frames(t):
-                bus.send(frame)
+        for frame in car.advance(now, dt):
+            bus.send(frame)
         b = car.body
         truth.put(TruthPose(truth.header(), body_name, b.x, b.y, b.yaw, v=b.v))
         next_tick += period
@@ -145,5 +147,8 @@ def _loop(car: VirtualCar, bus: can.BusABC, truth: Publisher[TruthPose], body_na
         while (wait := next_tick - time.monotonic()) > 0:
             msg = bus.recv(wait)
             if msg is not None:
-                for reply in car.receive(msg, time.monotonic()):
+                now = time.monotonic()
+                for frame in car.advance(now, dt):
+                    bus.send(frame)
+                for reply in car.receive(msg, now):
                     bus.send(reply)

@@ -38,6 +38,7 @@ class VirtualCar:
     body: Body = field(default_factory=Body)
     rejected: int = 0  # frames that were not ours or did not decode
     received: int = 0
+    t: float | None = None  # [s] the physics is integrated up to here
     _next: dict[str, float] = field(default_factory=dict)
     _servo_counter: int = 0
 
@@ -71,6 +72,25 @@ class VirtualCar:
         self.motor.step(dt, now)
         self.servo.step(dt, now)
         self.body.step(dt, self.motor.state.v, self.servo.angle)
+
+    def advance(self, to: float, max_dt: float) -> list[can.Message]:
+        """Integrate from where the physics stands up to `to`, in equal steps of at most
+        `max_dt`; the status frames that came due on the way. Call it before applying a frame
+        that arrived at `to`, so a command acts from its arrival, never earlier (the first call
+        only sets the clock)."""
+        if self.t is None:
+            self.t = to
+        if to <= self.t:
+            return []
+        n = math.ceil((to - self.t) / max_dt - 1e-9)
+        h = (to - self.t) / n
+        start, out = self.t, []
+        for i in range(1, n + 1):
+            t = start + i * h
+            self.step(h, t)
+            out += self.due_frames(t)
+        self.t = to
+        return out
 
     def due_frames(self, now: float) -> list[can.Message]:
         """Status frames whose period has come round."""

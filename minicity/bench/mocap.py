@@ -38,7 +38,7 @@ from schemas.vehicle import MocapPose
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--bodies", type=int, default=60, help="rigid bodies")
     parser.add_argument("--rate", type=float, default=100.0, help="camera frames/s")
-    parser.add_argument("--truth-rate", type=float, default=100.0,
+    parser.add_argument("--truth-rate", type=float, default=50.0,
                         help="truth messages/s/body (the car emulator's default)")
     parser.add_argument("--latency-ms", type=float, default=5.0, help="emulated latency [ms]")
     parser.add_argument("--viz-rate", type=float, default=25.0, help="Foxglove poses/s/body")
