@@ -3,6 +3,7 @@ plausibility; the health monitor; config rules; message and wire round trips."""
 
 from __future__ import annotations
 
+import argparse
 import math
 import random
 import statistics
@@ -14,7 +15,14 @@ import pytest
 from minicity.config import load_file
 from minicity.errors import InputError
 from mocap_bridge.bridge import BridgeCore
-from mocap_bridge.camera import EmulatedCamera, Occlusion, TruthState, follow_truth, wrap_angle
+from mocap_bridge.camera import (
+    EmulatedCamera,
+    Occlusion,
+    TruthState,
+    follow_truth,
+    predict,
+    wrap_angle,
+)
 from mocap_bridge.config import (
     Body,
     BridgeConfig,
@@ -36,6 +44,9 @@ from schemas import codec, keys
 from schemas.header import Header
 from schemas.mocap import BodyHealth, MocapHealth
 from schemas.vehicle import MocapPose
+from vehicle_agent import emulator_cli
+from vehicle_agent.body import Body as CarBody
+from vehicle_agent.body import BodyParams
 
 S = 1_000_000_000  # [ns] per second
 MS = 1_000_000  # [ns] per millisecond
@@ -367,3 +378,27 @@ def test_reader_wire_messages_round_trip():
     frame = ReaderFrame(T0, [("Car07", 1.0, 2.0, 0.0, 0.0, 0.0, 0.0, 1.0)])
     assert decoder.decode(encode(frame)) == frame
     assert decoder.decode(encode(ReaderStatus("error", "x"))) == ReaderStatus("error", "x")
+
+
+def test_truth_carried_forward_at_the_emulators_rate_stays_far_below_the_camera_noise():
+    """The car emulator publishes truth at its default rate; the camera carries it forward to
+    each exposure. Over a hard drive (speed and steering changing, the body's disturbances on)
+    that adds far less than the camera's own 0.5 mm of noise."""
+    parser = argparse.ArgumentParser()
+    emulator_cli.configure(parser)
+    defaults = parser.parse_args(["--car", "1"])
+    dt, every = 1.0 / defaults.physics_hz, round(defaults.physics_hz / defaults.truth_hz)
+    body = CarBody(BodyParams(), rng=random.Random(3))
+    truth: TruthState | None = None
+    errors_mm = []
+    for i in range(1, round(30.0 / dt)):
+        t = i * dt
+        body.step(dt, 0.8 * (1 + 0.5 * math.sin(1.3 * t)), 0.4 * math.sin(2.0 * t))
+        t_ns = round(t * 1e9)
+        if i % every == 0:
+            truth = follow_truth(truth, body.x, body.y, 0.0, body.yaw, body.v, t_ns)
+        elif truth is not None:  # an exposure between two truth messages
+            x, y, _, _ = predict(truth, t_ns)
+            errors_mm.append(math.hypot(x - body.x, y - body.y) * 1e3)
+    rms = math.sqrt(statistics.fmean(e * e for e in errors_mm))
+    assert rms < 0.1 and max(errors_mm) < 0.5, (rms, max(errors_mm))

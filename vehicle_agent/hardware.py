@@ -82,7 +82,7 @@ class VirtualCar:
             self.t = to
         if to <= self.t:
             return []
-        n = math.ceil((to - self.t) / max_dt - 1e-9)
+        n = max(1, math.ceil((to - self.t) / max_dt - 1e-9))
         h = (to - self.t) / n
         start, out = self.t, []
         for i in range(1, n + 1):
