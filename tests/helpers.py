@@ -2,10 +2,20 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 import time
 from typing import Any
 
 from minicity.supervisor import Child
+
+
+def minicity(*args: str, timeout: float = 300,
+             env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
+    """`minicity ARGS…` run to its end in a fresh interpreter, output captured."""
+    return subprocess.run([sys.executable, "-m", "minicity.cli", *args], capture_output=True,
+                          text=True, timeout=timeout, env={**os.environ, **(env or {})})
 
 
 def wait_output(child: Child, text: str, timeout_s: float = 15.0) -> None:

@@ -12,12 +12,9 @@ from pathlib import Path
 
 import pytest
 
+from helpers import minicity
+
 DBC_OK = Path(__file__).resolve().parent.parent / "schemas" / "vesc.dbc"
-
-
-def minicity(*args: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "minicity.cli", *args], capture_output=True,
-                          text=True, timeout=60, env={**os.environ, **(env or {})})
 
 
 def one_line(r: subprocess.CompletedProcess[str]) -> str:

@@ -4,15 +4,10 @@ child process of its own; bad arguments are one line and exit 2."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import pytest
 
-
-def minicity(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "minicity.cli", *args], capture_output=True,
-                          text=True, timeout=120)
+from helpers import minicity
 
 
 def test_host_reports_wake_up_costs_and_round_trips():

@@ -4,21 +4,15 @@ a table; bad grids refused with one line."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
+from helpers import minicity
 from minicity.campaign import Cell, cell_rules
 
 CELL_KEYS = {"delay_ms", "loss", "burst", "links", "seeds", "summary", "stopped",
              "throughput_loss_pct", "safe", "dir"}
-
-
-def minicity(*args: str, timeout: float = 600) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "minicity.cli", *args], capture_output=True,
-                          text=True, timeout=timeout)
 
 
 def test_burst_cells_keep_the_mean_loss_and_the_burst_length():
@@ -36,7 +30,7 @@ def test_burst_cells_keep_the_mean_loss_and_the_burst_length():
 def test_sim_campaign_over_delay_and_loss_is_safe_and_reports_every_cell(tmp_path):
     out = tmp_path / "camp"
     r = minicity("campaign", "roundabout", "--mode", "sim", "--delay-ms", "0,50,150",
-                 "--loss", "0,0.3", "--links", "v2i,mocap", "--out", str(out))
+                 "--loss", "0,0.3", "--links", "v2i,mocap", "--out", str(out), timeout=600)
     assert r.returncode == 0, r.stderr[-3000:]
     report = json.loads((out / "campaign.json").read_text())
     assert report["safe"] and report["collisions"] == 0
@@ -73,7 +67,7 @@ def test_hil_campaign_cell_with_v2i_delay_and_burst_loss(tmp_path):
         "  - {id: '7', path: P1, release_s: 5.955, entry_speed: 0.4}\n")
     out = tmp_path / "camp"
     r = minicity("campaign", str(scenario), "--mode", "hil", "--delay-ms", "150",
-                 "--loss", "0.2", "--burst", "3", "--links", "v2i", "--out", str(out))
+                 "--loss", "0.2", "--burst", "3", "--links", "v2i", "--out", str(out), timeout=600)
     assert r.returncode == 0, r.stderr[-3000:]
     (cell,) = json.loads((out / "campaign.json").read_text())["cells"]
     s = cell["summary"]

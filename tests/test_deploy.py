@@ -17,6 +17,7 @@ from pathlib import Path
 import msgspec
 import pytest
 
+from helpers import minicity
 from mainframe.scenario import load_scenario
 from minicity.clock import ClockFilter, ClockSample, offset_ns
 from minicity.deployment import DeployPlan, plan_sites
@@ -30,11 +31,6 @@ ROOT = Path(__file__).resolve().parents[1]
 LAB3 = ROOT / "deployments" / "lab3.yaml"
 ACL_NODE = str(Path(__file__).with_name("acl_node.py"))
 needs_root = pytest.mark.skipif(os.geteuid() != 0, reason="ip netns needs root (CI is root)")
-
-
-def minicity(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "minicity.cli", *args], capture_output=True,
-                          text=True, timeout=timeout)
 
 
 def ours() -> set[str]:

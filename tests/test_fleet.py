@@ -4,18 +4,13 @@ multi-car hosts' arguments (one line, exit 2)."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import pytest
 
+from helpers import minicity
+
 KEYS = {"deadline_hit", "mocap_rate_hz_min", "e2e_p99_ms", "recorded", "published", "cpu_pct",
         "rss_mb"}
-
-
-def minicity(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "minicity.cli", *args], capture_output=True,
-                          text=True, timeout=timeout)
 
 
 def test_a_small_fleet_reports_every_contract_key_from_every_car():

@@ -14,15 +14,12 @@ from pathlib import Path
 import psutil
 import pytest
 
+from helpers import minicity
+
 VEHICLE_KEYS = {"id", "path", "vmin", "vavg", "stops", "planned_exit_s", "actual_exit_s",
                 "plan_us"}
 SUMMARY_KEYS = {"vmin", "vavg", "exit_time_rmse_pct", "stops", "collisions", "min_gap_m",
                 "plan_us_mean", "plan_us_max", "messages_recorded", "duration_s"}
-
-
-def minicity(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "minicity.cli", *args], capture_output=True,
-                          text=True, timeout=timeout)
 
 
 def run_scenario(out: Path, *args: str) -> dict:
