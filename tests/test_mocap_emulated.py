@@ -105,6 +105,7 @@ bodies: [{id: car0, max_speed: 1.0}, {id: car1, max_speed: 1.0}]
     home = {"car0": (1.0, 1.0), "car1": (3.0, 1.0)}
     stop = threading.Event()
     teleport = threading.Event()
+    quiet = threading.Event()  # the stream pauses while the 2 MiB payload drains
     with Link(link_env.config, "test", "emu") as link:
         seen = Collector(link)
         pubs = {b: link.publisher(TRUTH, body=b) for b in home}
@@ -114,6 +115,8 @@ bodies: [{id: car0, max_speed: 1.0}, {id: car1, max_speed: 1.0}]
         def emulate() -> None:  # two still cars at 200 Hz; car1 briefly 5 m off
             while not stop.is_set():
                 for body, pub in pubs.items():
+                    if quiet.is_set():
+                        break
                     x, y = home[body]
                     if body == "car1" and teleport.is_set():
                         x += 5.0
@@ -134,6 +137,7 @@ bodies: [{id: car0, max_speed: 1.0}, {id: car1, max_speed: 1.0}]
             ]
             for payload in garbage:
                 link.put_raw(key, payload)
+            quiet.set()  # else a pose queued behind its fragments could arrive stale
             link.put_raw(key, b"x" * (2 << 20))  # 2 MiB
             time.sleep(0.1)  # its fragments fill the send queue: what follows could be dropped
             now = time.time_ns()  # the stamps of what follows, fresh when it arrives
@@ -144,6 +148,7 @@ bodies: [{id: car0, max_speed: 1.0}, {id: car1, max_speed: 1.0}]
             link.put_raw(key, codec.encode(good))
             link.put_raw(key, codec.encode(good))  # the same message again
             link.put_raw(link.keys.key(TRUTH, body="car9"), codec.encode(good))  # not ours
+            quiet.clear()
             time.sleep(0.3)
             teleport.set()
             time.sleep(0.025)
