@@ -98,7 +98,10 @@ def test_cubic_root_finds_a_root_in_a_sign_changing_bracket(c3, c2, c1, c0):
 @given(st.floats(-0.01, 0.01), st.floats(-0.1, 0.1), st.floats(0.1, 1.0), st.floats(0.0, 1.0))
 def test_increasing_root_agrees_with_bisection(c3, c2, c1, frac):
     tau_f = 5.0
-    if (3 * c3 * tau_f + 2 * c2) * tau_f + c1 <= 0 or c1 <= 0:
+    ends = [0.0, tau_f]
+    if c3 != 0.0 and 0.0 < -c2 / (3 * c3) < tau_f:
+        ends.append(-c2 / (3 * c3))  # the speed's own extremum lies inside
+    if min((3 * c3 * t + 2 * c2) * t + c1 for t in ends) <= 0:
         return  # not increasing on the whole interval
     target = frac * cubic(c3, c2, c1, 0.0, tau_f)
     lo, hi = 0.0, tau_f
