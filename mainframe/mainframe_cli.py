@@ -57,6 +57,7 @@ MONITOR_PERIOD_S = 0.05
 CLOCK_PERIOD_S = 0.25
 HUMAN_PERIOD_NS = 50_000_000  # a human car's occupancy is updated at 20 Hz
 FUTURE_POSE_NS = 100_000_000  # a pose captured further ahead than this is not believed
+PLAN_WINDOW_NS = (-10 * 1_000_000_000, 24 * 3600 * 1_000_000_000)  # t0 from the run's start
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -151,6 +152,11 @@ class Mainframe:
         if q.path not in world.coordinators[zone].zone.paths:
             return PlanAnswerMsg(q.vehicle, q.path, False, q.t0_ns, 0, 0, 0, 0, 0, "path",
                                  f"path {q.path} does not pass through zone {zone}")
+        since = q.t0_ns - world.epoch_ns  # an entry decades off would hold the zone, or overflow
+        if not PLAN_WINDOW_NS[0] <= since <= PLAN_WINDOW_NS[1]:
+            return PlanAnswerMsg(q.vehicle, q.path, False, q.t0_ns, 0, 0, 0, 0, 0, "time",
+                                 f"entry {since / NS:.0f} s from the run's start is outside "
+                                 "−10 s … 24 h")
         answer, us = world.plan(zone, PlanQuery(q.vehicle, q.path,
                                                 (q.t0_ns - world.epoch_ns) / NS, q.v0, q.length))
         with self.lock:

@@ -32,7 +32,7 @@ from typing import Annotated, Any, Literal, Union, get_args, get_origin
 import can
 import msgspec
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
@@ -644,6 +644,9 @@ plan_queries = st.builds(
 
 
 @settings(max_examples=40, **FUZZ)
+@example(requests=[("merge", b'{"vehicle":"2","path":"E","t0_ns":0,"v0":0.0,"length":0.0}')])
+@example(requests=[("roundabout", b'{"vehicle":"1","path":"E","t0_ns":9223372036854774952,'
+                                  b'"v0":0.0,"length":0.0}')])  # both found by hypothesis
 @given(st.lists(st.tuples(st.sampled_from(ZONES),
                           st.none() | st.binary(max_size=40) | any_json.map(dump)
                           | shaped_garbage(PlanQueryMsg).map(dump) | plan_queries.map(dump)),
@@ -664,6 +667,8 @@ def test_the_plan_service_answers_every_request_and_lives(mainframe, requests):
                 assert not answer.feasible and answer.binding == "vehicle"
             elif asked.path not in SCENARIO.road.zones[zone].paths:
                 assert not answer.feasible and answer.binding == "path"
+            elif not -10 * NS <= asked.t0_ns - T0 <= 24 * 3600 * NS:  # decades off the run
+                assert not answer.feasible and answer.binding == "time"
             else:
                 planned += 1
         else:
