@@ -15,7 +15,7 @@ import logging
 import os
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from typing import Any, Generic, TypeVar
 
 import msgspec
@@ -125,13 +125,17 @@ class Publisher(Generic[T]):
         self.put_bytes(codec.encode(msg))
 
     def put_bytes(self, payload: bytes) -> None:
-        delays = self._faults.decide(self.key, time.time_ns())
+        put_burst(((self, payload),))
+
+    def _route(self, payload: bytes, now_ns: int, now: list[tuple[Publisher[Any], bytes]]) -> None:
+        """Through the send-side fault rules: into `now` to send at once, or scheduled."""
+        delays = self._faults.decide(self.key, now_ns)
         if delays is None:
-            self._send(payload)
+            now.append((self, payload))
             return
         for d in delays:
             if d <= 0:
-                self._send(payload)
+                now.append((self, payload))
             else:
                 self._link.scheduler.call_later(d, self._send, payload)
 
@@ -149,6 +153,20 @@ class Publisher(Generic[T]):
                 self._pub.undeclare()
             except zenoh.ZError:
                 pass
+
+
+def put_burst(burst: Iterable[tuple[Publisher[Any], bytes]]) -> None:
+    """Send each payload on its publisher: the fault rules decided for all of them first, then
+    the puts back to back. Zenoh's transmit thread wakes when a put finds it asleep, and a
+    wake-up across CPUs is slow on this VM; puts a few µs apart wake it for nearly every one.
+    60 poses back to back take 0.19–0.23 ms, spread by the Python between them 0.34–0.42 ms
+    (a subscriber in another process; docs/mocap.md)."""
+    now: list[tuple[Publisher[Any], bytes]] = []
+    now_ns = time.time_ns()
+    for pub, payload in burst:
+        pub._route(payload, now_ns, now)
+    for pub, payload in now:
+        pub._send(payload)
 
 
 class Subscription(Generic[T]):
@@ -282,23 +300,34 @@ class RawSubscription:
             pass
 
 
-class ByteTap:
-    """Bytes handed to `fn(key, payload, receipt time in Unix ns)` as they arrive, with no
-    decoding, faults or queue: for a benchmark that must stamp an arrival before any work on it
-    (decoding a burst one by one would stamp its last message late). It runs in zenoh-python's
+class ArrivalLog:
+    """Every payload on `expr` with its receipt time, for a benchmark that must stamp an
+    arrival before any work on it. The callback only stamps and keeps the payload's bytes (not
+    the sample, which holds Zenoh's receive buffer: 240 MB over a 12 s `bench mocap`); nothing
+    is decoded or counted until the log is taken. One that took the key and counted each sample
+    as it came took 10 µs or so a sample, and a frame's 60th pose reached it 0.6 ms after the
+    first: the benchmark's own cost, not the link's (docs/mocap.md). It runs in zenoh-python's
     callback thread, not the network thread: there, each of a frame's 60 poses waited for the
     GIL and held up the ones behind it (`bench mocap` p99 3.37 against 2.88 ms, 4 runs each)."""
 
-    def __init__(self, link: Link, expr: str, fn: Callable[[str, bytes, int], None]) -> None:
+    def __init__(self, link: Link, expr: str) -> None:
         self.stats = SubscriptionStats(key=expr)
+        self._log: list[tuple[int, bytes]] = []
+        keep, now = self._log.append, time.time_ns
 
         def on_sample(sample: zenoh.Sample) -> None:
-            now = time.time_ns()
-            self.stats.received += 1
-            self.stats.delivered += 1
-            fn(str(sample.key_expr), sample.payload.to_bytes(), now)
+            keep((now(), sample.payload.to_bytes()))
 
         self._sub = link.session.declare_subscriber(expr, on_sample)
+
+    def take(self) -> list[tuple[int, bytes]]:
+        """(receipt time in Unix ns, payload) of every sample since the last take."""
+        n = len(self._log)
+        log = self._log[:n]
+        del self._log[:n]  # what the callback thread appended meanwhile stays for the next
+        self.stats.received += n
+        self.stats.delivered += n
+        return log
 
     def close(self) -> None:
         try:
@@ -334,7 +363,7 @@ class Link:
         self.faults = FaultEngine(self.node, config.faults)
         self.closed = False
         self._closeables: list[Publisher[Any] | Subscription[Any] | RawSubscription | Closable] = []
-        self._subscriptions: list[Subscription[Any] | RawSubscription | ByteTap] = []
+        self._subscriptions: list[Subscription[Any] | RawSubscription | ArrivalLog] = []
         try:
             self.session = zenoh.open(zenoh_config(config))
         except zenoh.ZError as exc:
@@ -408,12 +437,12 @@ class Link:
         self._closeables.append(sub)
         return sub
 
-    def subscribe_bytes(self, expr: str, fn: Callable[[str, bytes, int], None]) -> ByteTap:
-        """Raw bytes on `expr`, stamped on arrival, for benchmarks (see `ByteTap`)."""
-        tap = ByteTap(self, expr, fn)
-        self._subscriptions.append(tap)
-        self._closeables.append(tap)
-        return tap
+    def log_arrivals(self, expr: str) -> ArrivalLog:
+        """Samples on `expr` stamped on arrival, for benchmarks (see `ArrivalLog`)."""
+        log = ArrivalLog(self, expr)
+        self._subscriptions.append(log)
+        self._closeables.append(log)
+        return log
 
     def put_raw(self, key: str, payload: bytes) -> None:
         """Send bytes on a key (replay): no stamping, no faults."""

@@ -12,8 +12,9 @@ import time
 import msgspec
 
 from helpers import last_json, wait_output, wait_until
-from minicity.link import Link, zenoh_config
-from schemas.admin import BenchSample, LinkQuery
+from minicity.link import Link, put_burst, zenoh_config
+from schemas import codec
+from schemas.admin import BenchSample, FaultRule, LinkQuery
 from schemas.keys import BENCH, LINK_REPORT
 
 
@@ -161,3 +162,40 @@ def test_closing_while_other_threads_publish_is_clean(link_env):
         t.join(10)
     assert errors == []
     assert not pub.matched()
+
+
+def test_a_burst_keeps_every_publishers_send_side_rules(link_env):
+    """`put_burst` sends back to back, but each message still passes its own key's send-side
+    rules: a lost stream loses, a delayed one arrives later, the rest at once; and they reach
+    a link that logs arrivals, which takes each message once."""
+    bench = f"{link_env.prefix}/bench"
+    rules = [FaultRule(key=f"{bench}/lost", name="lost", direction="send", loss=1.0),
+             FaultRule(key=f"{bench}/late", name="late", direction="send", delay_ms=300.0)]
+    with Link(link_env.config, "test", "rx") as rx, \
+            Link(msgspec.structs.replace(link_env.config, faults=rules), "test", "tx") as tx:
+        arrivals = rx.log_arrivals(rx.keys.expr(BENCH))
+        pubs = {name: tx.publisher(BENCH, stream=name) for name in ("now", "lost", "late")}
+        assert all(p.wait_matched(5) for p in pubs.values())
+        sent = time.time_ns()
+        for k in range(10):
+            put_burst([(p, codec.encode(BenchSample(p.header(), f"{n}{k}")))
+                       for n, p in pubs.items()])
+        time.sleep(0.1)
+        early = arrivals.take()
+        late: list[tuple[int, bytes]] = []
+
+        def taken() -> int:
+            late.extend(arrivals.take())
+            return len(late)
+
+        assert wait_until(lambda: taken() >= 10, 5)
+        time.sleep(0.2)  # nothing more comes
+        late += arrivals.take()
+        counters = {c.rule: c for c in tx.faults.counters.values()}
+    def data(log: list[tuple[int, bytes]]) -> list[str]:
+        return [codec.decode(b, BenchSample).data for _, b in log]
+
+    assert data(early) == [f"now{k}" for k in range(10)]
+    assert data(late) == [f"late{k}" for k in range(10)]
+    assert all(t - sent >= 300e6 for t, _ in late)
+    assert counters["lost"].dropped_loss == 10 and counters["late"].delayed == 10

@@ -4,14 +4,17 @@ Three processes on a private loopback network: a truth process publishes TruthPo
 body at `--truth-rate` (standing in for the car emulators, but all bodies at the same instant,
 which routers batch; 60 emulators at their own phases cost the bridge more: docs/mocap.md),
 the bridge runs the emulated camera at `--rate` with the default noise, `--latency-ms` of
-emulated latency and no dropouts, and this process subscribes to every pose. Measured over
-`--duration` seconds after `--warmup`:
+emulated latency and no dropouts, and this process subscribes to every pose. The processes
+are Zenoh peers, the link's default, so a pose goes straight from the bridge to its subscriber;
+with `--via-router` they are clients of the router, as a one-machine run's are, and a pose
+takes two hops. Measured over `--duration` seconds after `--warmup`:
 
 - `p99_latency_ms`: receipt − capture time − the pose's own `latency_ns` (the configured
   latency), i.e. what the bridge and the link add between the exposure — for which the truth
   is carried forward — and the pose reaching a subscriber in another process (which stamps
   each pose as it arrives and decodes them all at the end); split into `p99_in_bridge_ms`
-  (due → put, from the pose's header stamp) and `p99_on_link_ms` (put → arrival);
+  (due → the pose's header stamp, taken as it is encoded, just before its frame's `put`s) and
+  `p99_on_link_ms` (stamp → arrival);
 - `cpu_pct`: the bridge process's CPU time over the window, in % of one core;
 - `rate_hz_min`: the fewest frames any body had in any whole second of capture time.
 """
@@ -20,13 +23,13 @@ from __future__ import annotations
 
 import argparse
 import sys
-import threading
 import time
 from collections import defaultdict
 
 import psutil
 
 from minicity.bench import emit
+from minicity.errors import InputError
 from minicity.link import Link
 from minicity.localnet import LocalNet
 from minicity.probe import percentile
@@ -44,6 +47,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--viz-rate", type=float, default=25.0, help="Foxglove poses/s/body")
     parser.add_argument("--duration", type=float, default=10.0, help="[s] measured")
     parser.add_argument("--warmup", type=float, default=2.0, help="[s] before measuring")
+    parser.add_argument("--via-router", action="store_true",
+                        help="every process a client of the router, as in a one-machine run "
+                        "(default: peers, the link's default, so a pose takes one hop)")
 
 
 def _config(bodies: int, rate: float, latency_ms: float, viz_rate: float) -> str:
@@ -69,22 +75,29 @@ def _rates(samples: list[tuple[int, str, int, int, int]], rate: float) -> list[i
     return [per.get((b, sec), 0) for b in bodies for sec in range(first, last + 1)]
 
 
+def _check(args: argparse.Namespace) -> None:
+    """One line and exit 2 for an argument the run could not use."""
+    if args.bodies < 1:
+        raise InputError("--bodies", "", f"must be ≥ 1, got {args.bodies}")
+    if not args.duration >= 2:  # NaN too
+        raise InputError("--duration", "", f"must be ≥ 2 s (rate_hz_min counts whole seconds), "
+                         f"got {args.duration}")
+    for name, strict in (("rate", True), ("truth_rate", True),
+                         ("latency_ms", False), ("viz_rate", False), ("warmup", False)):
+        value = getattr(args, name)
+        if not (value > 0 if strict else value >= 0):  # NaN fails both
+            flag = "--" + name.replace("_", "-")
+            raise InputError(flag, "", f"must be {'>' if strict else '≥'} 0, got {value}")
+
+
 def run(args: argparse.Namespace) -> int:
-    received: list[tuple[int, bytes]] = []  # (receipt, payload)
-    recording = threading.Event()
-
-    def on_pose(_key: str, payload: bytes, now: int) -> None:
-        """Stamped as it arrives and kept as bytes: decoding waits for the end, so the 60th
-        pose of a frame is not stamped late for the decoding of the 59 before it."""
-        if recording.is_set():
-            received.append((now, payload))
-
-    with LocalNet() as net:
+    _check(args)
+    with LocalNet(mode="client" if args.via_router else "peer") as net:
         cfg = net.group.log_dir / "mocap.yaml"
         cfg.write_text(_config(args.bodies, args.rate, args.latency_ms, args.viz_rate))
         run_s = args.warmup + args.duration
         with Link(net.config, "bench", "mocap") as link:
-            link.subscribe_bytes(link.keys.expr(MOCAP), on_pose)
+            arrivals = link.log_arrivals(link.keys.expr(MOCAP))
             link.ready()
             truth = net.group.spawn("truth", [
                 sys.executable, "-m", "mocap_bridge.truthgen", "--bodies", str(args.bodies),
@@ -95,17 +108,17 @@ def run(args: argparse.Namespace) -> int:
             bridge.wait_output("ready", 30)
             proc = psutil.Process(bridge.pid)
             time.sleep(args.warmup)
-            recording.set()
+            arrivals.take()  # the warm-up's
             cpu0, t0 = proc.cpu_times(), time.monotonic()
             time.sleep(args.duration)
             cpu1, t1 = proc.cpu_times(), time.monotonic()
-            recording.clear()
+            received = arrivals.take()
             net.group.wait(bridge, 30)
             summary = bridge.last_json()
     decode = codec.decoder(MocapPose).decode
     poses = [(recv, decode(payload)) for recv, payload in received]
     samples = [(recv, m.body, m.frame, m.capture_ns, m.latency_ns) for recv, m in poses]
-    sent = [m.header.stamp_ns for _, m in poses]  # when the bridge put the pose
+    sent = [m.header.stamp_ns for _, m in poses]  # when the bridge encoded it, to put it
     busy = (cpu1.user + cpu1.system) - (cpu0.user + cpu0.system)
     extra_ms = sorted((r - c - lat) / 1e6 for r, _, _, c, lat in samples)
     in_bridge_ms = sorted(
@@ -120,14 +133,15 @@ def run(args: argparse.Namespace) -> int:
         "truth_rate_hz": args.truth_rate,
         "latency_ms_configured": args.latency_ms,
         "viz_rate_hz": args.viz_rate,
+        "link": "router" if args.via_router else "peer",
         "duration_s": round(t1 - t0, 2),
         "poses": len(samples),
         "p50_latency_ms": round(percentile(extra_ms, 0.50), 3),
         "p99_latency_ms": round(percentile(extra_ms, 0.99), 3),
         "max_latency_ms": round(extra_ms[-1], 3) if extra_ms else 0.0,
-        "p50_in_bridge_ms": round(percentile(in_bridge_ms, 0.50), 3),  # due → put
+        "p50_in_bridge_ms": round(percentile(in_bridge_ms, 0.50), 3),  # due → stamp
         "p99_in_bridge_ms": round(percentile(in_bridge_ms, 0.99), 3),
-        "p50_on_link_ms": round(percentile(on_link_ms, 0.50), 3),  # put → subscriber's callback
+        "p50_on_link_ms": round(percentile(on_link_ms, 0.50), 3),  # stamp → arrival
         "p99_on_link_ms": round(percentile(on_link_ms, 0.99), 3),
         "cpu_pct": round(100 * busy / (t1 - t0), 1),
         "rate_hz_min": min(rates),
