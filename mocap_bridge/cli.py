@@ -24,7 +24,7 @@ import msgspec
 
 from minicity.config import add_link_args, convert, link_config, load_file
 from minicity.errors import InputError
-from minicity.link import Link, Publisher
+from minicity.link import Link, Publisher, put_burst
 from minicity.shell import setup_logging, stop_event
 from mocap_bridge.bridge import BridgeCore
 from mocap_bridge.config import BridgeConfig, check
@@ -33,7 +33,6 @@ from mocap_bridge.observation import Frame, Observation
 from mocap_bridge.scene import SceneBuilder
 from mocap_bridge.source import BACKENDS, PoseSource, open_source
 from schemas import codec
-from schemas.header import Header
 from schemas.keys import MOCAP, MOCAP_HEALTH, SCENE, VIZ_POSE, VIZ_TF, check_chunk
 from schemas.mocap import MocapHealth
 from schemas.vehicle import MocapPose, MocapScene
@@ -41,6 +40,15 @@ from schemas.vehicle import MocapPose, MocapScene
 log = logging.getLogger("mocap_bridge")
 
 _IDLE_NS = 20_000_000  # [ns] longest wait when no event is due (to notice a stop)
+# After a frame's poses are out, the work nobody waits for (bookkeeping, Foxglove twins, scene,
+# health) waits this long: on one machine the poses' delivery needs the CPUs first
+# (docs/mocap.md). It never waits longer than _MAX_HOLD_NS, however often frames come.
+_DELIVERY_NS = 1_500_000
+_MAX_HOLD_NS = 20_000_000
+# A release is slept for until this long before it, then waited for awake: a sleeping process
+# on this VM wakes 0.09 ms late at the median, 0.17 ms at p99; awake, 0.5 µs (1.5 % of a core
+# at 100 frames/s; docs/mocap.md).
+_SPIN_NS = 150_000
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("config", help="bridge config file (YAML): bodies, source, camera model")
@@ -85,17 +93,20 @@ def load_config(args: argparse.Namespace) -> BridgeConfig:
     return check(convert(data, BridgeConfig, where), where)
 
 
-_UNSTAMPED = Header("", 0, 0)  # a prepared pose's header until the publisher stamps it
+# A frame sent later than this after its release is stamped again with the time it is sent.
+_RESTAMP_NS = 50_000
 
 
 @dataclass(slots=True)
 class _Outgoing:
-    """A frame's accepted poses (headers to come) and encoded Foxglove twins, to send on
-    release."""
+    """A frame's accepted poses, encoded with their release as the stamp, and encoded
+    Foxglove twins, to send on release."""
 
     release_ns: int
-    poses: list[tuple[Observation, MocapPose]]
+    held: bool  # released later than prepared: its poses are encoded already
+    poses: list[tuple[Observation, MocapPose, bytes]]
     viz: list[tuple[Publisher[Any], bytes]]
+    sent_ns: int = 0
 
 
 class BridgeShell:
@@ -125,44 +136,59 @@ class BridgeShell:
         self._scene_builder = SceneBuilder()
         self._health_period_ns = round(1e9 / cfg.health.publish_hz)
         self._outgoing: deque[_Outgoing] = deque()  # prepared frames, in release order
+        self._sent: deque[_Outgoing] = deque()  # sent frames, their bookkeeping to come
+        self._quiet_ns = 0  # the poses sent last are delivered by then
         self.last_health: MocapHealth | None = None
 
     def step(self, now_ns: int) -> int:
-        """Prepare the frames the source has, send those released by now; the poses sent."""
+        """Send the frames released by now, then prepare what the source has (a frame due
+        already goes out at once); the poses sent. Sending first: an exposure due at the same
+        time would make the release late by the work on it."""
         n = 0
+        while self._outgoing and self._outgoing[0].release_ns <= now_ns:
+            n += self._send(self._outgoing.popleft(), now_ns)
         for frame in self.source.poll(now_ns):
             out = self._prepare(frame, now_ns)
-            if frame.release_ns <= now_ns:  # a real system's frame: available already
+            if not out.held:  # a real system's frame: available already
                 n += self._send(out, now_ns)
             elif out.poses:  # the camera's frames come in release order
                 self._outgoing.append(out)
-        while self._outgoing and self._outgoing[0].release_ns <= now_ns:
-            n += self._send(self._outgoing.popleft(), now_ns)
-        if self._scene_period_ns and now_ns >= self._next_scene_ns and self._scene_builder.latest:
+        if self._sent and self.quiet(now_ns, self._sent[0].sent_ns):
+            self._after_sending()
+        if (self._scene_period_ns and now_ns >= self._next_scene_ns
+                and self._scene_builder.latest and self.quiet(now_ns, self._next_scene_ns)):
             self._next_scene_ns = now_ns + self._scene_period_ns
             self._scene.put(self._scene_builder.message(self._scene.header()))
         return n
 
+    def quiet(self, now_ns: int, due_ns: int) -> bool:
+        """Whether work due at `due_ns` may run now: the last poses are delivered, or it has
+        waited long enough."""
+        return now_ns >= self._quiet_ns or now_ns - due_ns >= _MAX_HOLD_NS
+
     def next_event_ns(self) -> int | None:
-        """The source's next event or the next release, whichever is first."""
-        due = self.source.next_event_ns()
+        """The source's next event, the next release or the end of the delivery of the last
+        poses (if work waits for it), whichever is first."""
+        times = [self.source.next_event_ns()]
         if self._outgoing:
-            release = self._outgoing[0].release_ns
-            return release if due is None else min(due, release)
-        return due
+            times.append(self._outgoing[0].release_ns)
+        if self._sent:
+            times.append(min(self._quiet_ns, self._sent[0].sent_ns + _MAX_HOLD_NS))
+        due = [t for t in times if t is not None]
+        return min(due) if due else None
 
     def _prepare(self, frame: Frame, now_ns: int) -> _Outgoing:
-        """Judge and build a frame's messages while it is held (all but the poses' headers):
-        on release only the sending is left, so the last body's pose is not late for the
-        work on the others'."""
+        """Judge, build and encode a frame's messages while it is held: on release only the
+        `put`s are left, so the last body's pose is not late for the work on the others'."""
         encode = codec.encode
         at = max(now_ns, frame.release_ns)  # the poses are judged as of their sending
-        out = _Outgoing(frame.release_ns, [], [])
+        out = _Outgoing(frame.release_ns, frame.release_ns > now_ns, [], [])
         frame_id = self.cfg.viz.frame_id
         for obs in frame.observations:
             if not self.core.accept(obs, at):
                 continue
-            out.poses.append((obs, mocap_pose(obs, _UNSTAMPED)))
+            pose = mocap_pose(obs, self._pose[obs.body].header(frame.release_ns))
+            out.poses.append((obs, pose, encode(pose) if out.held else b""))
             every = self._viz_every.get(obs.body)
             if every and obs.frame % every[0] == every[1]:
                 out.viz.append((self._viz_pose[obs.body], encode(pose_in_frame(obs, frame_id))))
@@ -170,21 +196,37 @@ class BridgeShell:
         return out
 
     def _send(self, out: _Outgoing, now_ns: int) -> int:
-        """The poses first, then the bookkeeping and the Foxglove twins nobody waits for."""
-        encode = codec.encode
+        """The poses, back to back; their bookkeeping and Foxglove twins come after their
+        delivery (`_after_sending`). A held frame's poses were encoded during the hold, stamped
+        with the release; one sent late (a late wake-up), or not held (a real system's frame),
+        is encoded now, stamped now."""
         pubs = self._pose
-        for obs, pose in out.poses:
-            pub = pubs[obs.body]
-            pose.header = pub.header()
-            pub.put_bytes(encode(pose))
-        for obs, _ in out.poses:
-            self.core.published(obs, now_ns)
-            self._scene_builder.add(obs)
-        for viz, payload in out.viz:
-            viz.put_bytes(payload)
+        sent_ns = time.time_ns()
+        if out.held and sent_ns - out.release_ns <= _RESTAMP_NS:
+            burst = [(pubs[obs.body], payload) for obs, _, payload in out.poses]
+        else:
+            burst = []
+            for obs, pose, _ in out.poses:
+                pose.header = msgspec.structs.replace(pose.header, stamp_ns=sent_ns)
+                burst.append((pubs[obs.body], codec.encode(pose)))
+        put_burst(burst)
+        out.sent_ns = now_ns
+        self._sent.append(out)
+        self._quiet_ns = time.time_ns() + _DELIVERY_NS
         return len(out.poses)
 
+    def _after_sending(self) -> None:
+        """What nobody waits for, of every frame sent: the health monitor's and the scene's
+        bookkeeping, and the Foxglove twins."""
+        while self._sent:
+            out = self._sent.popleft()
+            for obs, _, _ in out.poses:
+                self.core.published(obs, out.sent_ns)
+                self._scene_builder.add(obs)
+            put_burst(out.viz)
+
     def publish_health(self) -> MocapHealth:
+        self._after_sending()  # the report counts every frame sent
         truth, system = self.source.counters()
         msg, changes = self.core.report(self._health.header(), self.source.connected, truth, system)
         self._health.put(msg)
@@ -215,16 +257,24 @@ class BridgeShell:
             now = time.time_ns()
             if end_ns and now >= end_ns:
                 break
-            deadline = min(now + _IDLE_NS, next_health)
+            deadline = min(now + _IDLE_NS, max(next_health, min(
+                self._quiet_ns, next_health + _MAX_HOLD_NS)))
             due = self.next_event_ns()
             if due is not None:
                 deadline = min(deadline, due)
             if end_ns:
                 deadline = min(deadline, end_ns)
-            self.source.wait(deadline)
+            release = self._outgoing[0].release_ns if self._outgoing else None
+            if deadline == release:
+                self.source.wait(deadline - _SPIN_NS)
+                if deadline - time.time_ns() <= _SPIN_NS:  # not woken early for data
+                    while time.time_ns() < deadline:
+                        pass
+            else:
+                self.source.wait(deadline)
             now = time.time_ns()
             self.step(now)
-            if now >= next_health:
+            if now >= next_health and self.quiet(now, next_health):
                 self.publish_health()
                 next_health += self._health_period_ns
                 if next_health < now:  # fell behind: no burst of catch-up reports
