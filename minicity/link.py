@@ -303,12 +303,13 @@ class RawSubscription:
 class ArrivalLog:
     """Every payload on `expr` with its receipt time, for a benchmark that must stamp an
     arrival before any work on it. The callback only stamps and keeps the payload's bytes (not
-    the sample, which holds Zenoh's receive buffer: 240 MB over a 12 s `bench mocap`); nothing
-    is decoded or counted until the log is taken. One that took the key and counted each sample
-    as it came took 10 µs or so a sample, and a frame's 60th pose reached it 0.6 ms after the
-    first: the benchmark's own cost, not the link's (docs/mocap.md). It runs in zenoh-python's
-    callback thread, not the network thread: there, each of a frame's 60 poses waited for the
-    GIL and held up the ones behind it (`bench mocap` p99 3.37 against 2.88 ms, 4 runs each)."""
+    the sample: keeping the samples, a 12 s `bench mocap` grew to 240 MB, against 130 MB with
+    the bytes); nothing is decoded or counted until the log is taken. One that took the key
+    and counted each sample as it came took 10 µs or so a sample, and a frame's 60th pose
+    reached it 0.6 ms after the first: the benchmark's own cost, not the link's
+    (docs/mocap.md). It runs in zenoh-python's callback thread, not the network thread: there,
+    each of a frame's 60 poses waited for the GIL and held up the ones behind it (`bench mocap`
+    p99 3.37 against 2.88 ms, 4 runs each)."""
 
     def __init__(self, link: Link, expr: str) -> None:
         self.stats = SubscriptionStats(key=expr)

@@ -49,6 +49,9 @@ _MAX_HOLD_NS = 20_000_000
 # on this VM wakes 0.09 ms late at the median, 0.17 ms at p99; awake, 0.5 µs (1.5 % of a core
 # at 100 frames/s; docs/mocap.md).
 _SPIN_NS = 150_000
+# A held frame's poses are encoded stamped with its release; one sent later than this after it
+# is encoded again, stamped as it leaves.
+_RESTAMP_NS = 50_000
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("config", help="bridge config file (YAML): bodies, source, camera model")
@@ -93,14 +96,11 @@ def load_config(args: argparse.Namespace) -> BridgeConfig:
     return check(convert(data, BridgeConfig, where), where)
 
 
-# A frame sent later than this after its release is stamped again with the time it is sent.
-_RESTAMP_NS = 50_000
-
 
 @dataclass(slots=True)
 class _Outgoing:
-    """A frame's accepted poses, encoded with their release as the stamp, and encoded
-    Foxglove twins, to send on release."""
+    """A frame's accepted poses (encoded already if the frame is held) and encoded Foxglove
+    twins, to send on release."""
 
     release_ns: int
     held: bool  # released later than prepared: its poses are encoded already
