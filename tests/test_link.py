@@ -192,6 +192,7 @@ def test_a_burst_keeps_every_publishers_send_side_rules(link_env):
         time.sleep(0.2)  # nothing more comes
         late += arrivals.take()
         counters = {c.rule: c for c in tx.faults.counters.values()}
+
     def data(log: list[tuple[int, bytes]]) -> list[str]:
         return [codec.decode(b, BenchSample).data for _, b in log]
 
