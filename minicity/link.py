@@ -125,19 +125,19 @@ class Publisher(Generic[T]):
         self.put_bytes(codec.encode(msg))
 
     def put_bytes(self, payload: bytes) -> None:
-        put_burst(((self, payload),))
+        for _ in range(self._route(payload, time.time_ns())):
+            self._send(payload)
 
-    def _route(self, payload: bytes, now_ns: int, now: list[tuple[Publisher[Any], bytes]]) -> None:
-        """Through the send-side fault rules: into `now` to send at once, or scheduled."""
+    def _route(self, payload: bytes, now_ns: int) -> int:
+        """Through the send-side fault rules: the delayed copies scheduled, the number of
+        copies to send at once returned (0 lost, 2 duplicated)."""
         delays = self._faults.decide(self.key, now_ns)
         if delays is None:
-            now.append((self, payload))
-            return
+            return 1
         for d in delays:
-            if d <= 0:
-                now.append((self, payload))
-            else:
+            if d > 0:
                 self._link.scheduler.call_later(d, self._send, payload)
+        return sum(1 for d in delays if d <= 0)
 
     def _send(self, payload: bytes) -> None:
         with self._lock:
@@ -161,12 +161,11 @@ def put_burst(burst: Iterable[tuple[Publisher[Any], bytes]]) -> None:
     wake-up across CPUs is slow on this VM; puts a few µs apart wake it for nearly every one.
     60 poses back to back take 0.19–0.23 ms, spread by the Python between them 0.34–0.42 ms
     (a subscriber in another process; docs/mocap.md)."""
-    now: list[tuple[Publisher[Any], bytes]] = []
     now_ns = time.time_ns()
-    for pub, payload in burst:
-        pub._route(payload, now_ns, now)
-    for pub, payload in now:
-        pub._send(payload)
+    due = [(pub, payload, pub._route(payload, now_ns)) for pub, payload in burst]
+    for pub, payload, copies in due:
+        for _ in range(copies):
+            pub._send(payload)
 
 
 class Subscription(Generic[T]):

@@ -96,7 +96,6 @@ def load_config(args: argparse.Namespace) -> BridgeConfig:
     return check(convert(data, BridgeConfig, where), where)
 
 
-
 @dataclass(slots=True)
 class _Outgoing:
     """A frame's accepted poses (encoded already if the frame is held) and encoded Foxglove
@@ -153,18 +152,18 @@ class BridgeShell:
                 n += self._send(out, now_ns)
             elif out.poses:  # the camera's frames come in release order
                 self._outgoing.append(out)
-        if self._sent and self.quiet(now_ns, self._sent[0].sent_ns):
+        if self._sent and now_ns >= self.quiet_from(self._sent[0].sent_ns):
             self._after_sending()
-        if (self._scene_period_ns and now_ns >= self._next_scene_ns
-                and self._scene_builder.latest and self.quiet(now_ns, self._next_scene_ns)):
+        if (self._scene_period_ns and self._scene_builder.latest
+                and now_ns >= self.quiet_from(self._next_scene_ns)):
             self._next_scene_ns = now_ns + self._scene_period_ns
             self._scene.put(self._scene_builder.message(self._scene.header()))
         return n
 
-    def quiet(self, now_ns: int, due_ns: int) -> bool:
-        """Whether work due at `due_ns` may run now: the last poses are delivered, or it has
-        waited long enough."""
-        return now_ns >= self._quiet_ns or now_ns - due_ns >= _MAX_HOLD_NS
+    def quiet_from(self, due_ns: int) -> int:
+        """When work due at `due_ns` may run: once the last poses are delivered, or once it
+        has waited _MAX_HOLD_NS."""
+        return max(due_ns, min(self._quiet_ns, due_ns + _MAX_HOLD_NS))
 
     def next_event_ns(self) -> int | None:
         """The source's next event, the next release or the end of the delivery of the last
@@ -173,7 +172,7 @@ class BridgeShell:
         if self._outgoing:
             times.append(self._outgoing[0].release_ns)
         if self._sent:
-            times.append(min(self._quiet_ns, self._sent[0].sent_ns + _MAX_HOLD_NS))
+            times.append(self.quiet_from(self._sent[0].sent_ns))
         due = [t for t in times if t is not None]
         return min(due) if due else None
 
@@ -257,8 +256,7 @@ class BridgeShell:
             now = time.time_ns()
             if end_ns and now >= end_ns:
                 break
-            deadline = min(now + _IDLE_NS, max(next_health, min(
-                self._quiet_ns, next_health + _MAX_HOLD_NS)))
+            deadline = min(now + _IDLE_NS, self.quiet_from(next_health))
             due = self.next_event_ns()
             if due is not None:
                 deadline = min(deadline, due)
@@ -274,7 +272,7 @@ class BridgeShell:
                 self.source.wait(deadline)
             now = time.time_ns()
             self.step(now)
-            if now >= next_health and self.quiet(now, next_health):
+            if now >= self.quiet_from(next_health):
                 self.publish_health()
                 next_health += self._health_period_ns
                 if next_health < now:  # fell behind: no burst of catch-up reports
