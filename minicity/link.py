@@ -375,7 +375,7 @@ class Link:
             self.subscribe(FAULT_RULES, self._on_rules, apply_faults=False)
             self.serve(LINK_REPORT, self._report, kind=kind, id=id)
             # Discovery of the others takes a few ms after open: ask for their rule set in the
-            # background, twice, rather than delay every process's start.
+            # background rather than delay every process's start.
             fetcher = threading.Thread(target=self._fetch_rules, name="fault-rules", daemon=True)
             fetcher.start()
 
@@ -570,7 +570,10 @@ class Link:
 
     def _fetch_rules(self) -> None:
         """A late joiner takes the newest rule set any running process holds."""
-        reports = self.request(LINK_REPORT, LinkQuery(), timeout_s=0.5)
+        try:
+            reports = self.request(LINK_REPORT, LinkQuery(), timeout_s=0.5)
+        except zenoh.ZError:
+            return  # the link closed before the answers came: there is nothing to follow
         newest = max(
             (r.rules for r in reports if r.rules is not None and r.node != self.node),
             key=lambda rs: rs.version,

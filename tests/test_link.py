@@ -133,6 +133,7 @@ def test_link_closes_twice_and_never_scouts_by_multicast(link_env):
     link = Link(link_env.config, "test", "twice")
     link.close()
     link.close()
+    link._fetch_rules()  # its background fetch may come after the close (a CI run saw it raise)
     assert zenoh_config(link_env.config).get_json("scouting/multicast/enabled") == "false"
 
 
