@@ -13,6 +13,12 @@ forgets it when the CAV exits. Which constraints a new CAV i on path P gets:
   after P's predecessor (earlier ones are ahead of that predecessor: transitivity) — unless P
   and Q merged earlier in the zone, where the merge constraint has already ordered them.
 
+A CAV that holds a plan and asks again (its answer was lost, or its state changed) gets: the
+same answer for the same query; a new plan in place of the old when nobody has planned since
+(no other plan was made against the old one; if no new plan exists, the old one stays held);
+otherwise a refusal naming the vehicle that planned against its plan (binding `held:<id>`),
+for replacing it could break that vehicle's plan.
+
 A CAV that got no plan falls back to a safe behaviour outside the coordinator's knowledge, so
 until it exits (or gets a plan) it blocks its path: later CAVs on that path get no plan
 either, rather than one that ignores the car ahead of them.
@@ -113,6 +119,7 @@ class Coordinator:
         self.safety = safety
         self.envelope = envelope or Envelope()
         self._held: dict[str, StoredPlan] = {}  # insertion order = planning order
+        self._answered: dict[str, tuple[PlanQuery, PlanAnswer]] = {}  # of the plans held
         self._unplanned: dict[str, PlanQuery] = {}  # refused, still in the zone
         self._occupants: dict[str, Occupant] = {}
         self.margin_s = margin_s
@@ -127,11 +134,35 @@ class Coordinator:
         return [self.plan(q) for q in sorted(queries, key=lambda q: (q.t0, q.vehicle))]
 
     def plan(self, query: PlanQuery) -> PlanAnswer:
-        """Plan `query` against every plan held and hold the result if there is one.
+        """Plan `query` against every plan held and hold the result if there is one; a vehicle
+        that already holds a plan asks again under the rule in the module's docstring.
 
-        Raises ValueError for an unknown path, a vehicle already held, or a query that
-        entered before a CAV already planned on its lane (that would break FCFS).
+        Raises ValueError for an unknown path, or a query that entered before a CAV already
+        planned on its lane (that would break FCFS).
         """
+        held = self._held.get(query.vehicle)
+        if held is None:
+            return self._plan_new(query)
+        asked, answered = self._answered[query.vehicle]
+        if asked == query:
+            return answered
+        later = list(self._held)[-1]
+        if later != query.vehicle:
+            return PlanAnswer(
+                query.vehicle, query.path, False, query.t0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                f"held:{later}", f"{query.vehicle} holds a plan in zone {self.zone.id} that "
+                f"{later} has planned against; it keeps that plan until it exits",
+            )  # fmt: skip
+        del self._held[query.vehicle]
+        try:
+            answer = self._plan_new(query)
+        finally:
+            if query.vehicle not in self._held:  # no new plan: the old one stays
+                self._unplanned.pop(query.vehicle, None)
+                self._held[query.vehicle] = held
+        return answer
+
+    def _plan_new(self, query: PlanQuery) -> PlanAnswer:
         requests = self.requests(query)
         blocker = next(
             (q.vehicle for q in self._unplanned.values()
@@ -149,10 +180,12 @@ class Coordinator:
         traj = result.trajectory
         self._unplanned.pop(query.vehicle, None)
         self._held[query.vehicle] = StoredPlan(query.vehicle, query.path, query.length, traj)
-        return PlanAnswer(
+        answer = PlanAnswer(
             query.vehicle, query.path, True, traj.t0, traj.tf, traj.a, traj.b, traj.c, traj.d,
             binding,
         )  # fmt: skip
+        self._answered[query.vehicle] = (query, answer)
+        return answer
 
     def _refuse(self, query: PlanQuery, binding: str, reason: str) -> PlanAnswer:
         """No plan: the CAV stays in the zone unplanned (and blocks its path) until it exits."""
@@ -164,6 +197,7 @@ class Coordinator:
     def exit(self, vehicle: str) -> None:
         """Forget `vehicle` (it left the zone); unknown vehicles are ignored."""
         self._held.pop(vehicle, None)
+        self._answered.pop(vehicle, None)
         self._unplanned.pop(vehicle, None)
         self._occupants.pop(vehicle, None)
 
@@ -178,6 +212,7 @@ class Coordinator:
         if occ.path not in self.zone.paths:
             raise ValueError(f"path {occ.path!r} is not in zone {self.zone.id!r}")
         self._held.pop(occ.vehicle, None)
+        self._answered.pop(occ.vehicle, None)
         self._unplanned.pop(occ.vehicle, None)
         self._occupants[occ.vehicle] = occ
 

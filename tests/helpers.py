@@ -10,6 +10,16 @@ from typing import Any
 
 from minicity.supervisor import Child
 
+# Hypothesis: `ci` (the default, what `make test` runs) is derandomized, so a landing never
+# depends on luck; `explore` (MINICITY_HYPOTHESIS=explore) draws new cases, ten times as many.
+HYPOTHESIS_PROFILE = os.environ.get("MINICITY_HYPOTHESIS", "ci")
+EXPLORE_SCALE = 10
+
+
+def examples(n: int) -> int:
+    """A property test's budget: n examples in CI, EXPLORE_SCALE × n when exploring."""
+    return n * EXPLORE_SCALE if HYPOTHESIS_PROFILE == "explore" else n
+
 
 def minicity(*args: str, timeout: float = 300,
              env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:

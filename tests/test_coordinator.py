@@ -124,10 +124,33 @@ def test_queries_that_break_fcfs_are_refused():
     coordinator.plan(PlanQuery("x", "P2", 5.0, 0.4))
     with pytest.raises(ValueError, match="FCFS"):
         coordinator.plan(PlanQuery("y", "P2", 4.0, 0.4))
-    with pytest.raises(ValueError, match="already holds"):
-        coordinator.plan(PlanQuery("x", "P2", 6.0, 0.4))
     with pytest.raises(ValueError, match="not in zone"):
         coordinator.plan(PlanQuery("z", "P9", 6.0, 0.4))
+
+
+def test_a_vehicle_that_holds_a_plan_and_asks_again():
+    coordinator = Coordinator(ROUNDABOUT, LIMITS, SAFETY)
+    first = coordinator.plan(PlanQuery("x", "P2", 5.0, 0.4))
+    # the same query (its answer was lost, or came twice): the same answer, nothing replanned
+    assert coordinator.plan(PlanQuery("x", "P2", 5.0, 0.4)) == first
+    # nobody planned against it yet: the new plan replaces the old one
+    again = coordinator.plan(PlanQuery("x", "P2", 6.0, 0.3))
+    assert again.feasible and again.t0 == 6.0 and again.c == pytest.approx(0.3)
+    assert [(p.vehicle, p.trajectory.t0) for p in coordinator.held] == [("x", 6.0)]
+    # a new query with no plan: refused, and the old plan stays held
+    tailgating = coordinator.plan(PlanQuery("x", "P2", 6.0, 5.0))
+    assert not tailgating.feasible
+    assert [(p.vehicle, p.trajectory.t0) for p in coordinator.held] == [("x", 6.0)]
+    # once another vehicle has planned against it, its plan is kept and the new query refused
+    assert coordinator.plan(PlanQuery("y", "P2", 9.0, 0.4)).feasible
+    held = coordinator.held
+    refused = coordinator.plan(PlanQuery("x", "P2", 7.0, 0.4))
+    assert not refused.feasible and refused.binding == "held:y" and "y" in refused.reason
+    assert coordinator.held == held
+    # after its exit it is a new vehicle to the zone
+    coordinator.exit("x")
+    coordinator.exit("y")
+    assert coordinator.plan(PlanQuery("x", "P2", 12.0, 0.4)).feasible
 
 
 def test_no_plan_is_not_held_and_names_the_vehicle():

@@ -36,6 +36,7 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
+from helpers import examples
 from mainframe.mainframe_cli import Mainframe
 from mainframe.mapfile import load_map
 from mainframe.scenario import load_scenario
@@ -428,7 +429,7 @@ def shaped_garbage(tp: Any) -> st.SearchStrategy[Any]:
 
 # --- 1. every topic: random bytes, wrong types, bad fields, oversize -------------------------
 @pytest.mark.parametrize("topic", keys.TOPICS, ids=lambda t: t.pattern)
-@settings(max_examples=12, **FUZZ)
+@settings(max_examples=examples(12), **FUZZ)
 @given(data=st.data())
 def test_every_topic_counts_every_bad_payload_and_delivers_only_valid_messages(link, topic, data):
     got: list[Any] = []
@@ -469,7 +470,7 @@ def test_every_topic_counts_every_bad_payload_and_delivers_only_valid_messages(l
 
 
 @pytest.mark.parametrize("topic", keys.TOPICS, ids=lambda t: t.pattern)
-@settings(max_examples=2, **FUZZ)
+@settings(max_examples=examples(2), **FUZZ)
 @given(data=st.data())
 def test_the_size_limit_is_exact_and_counted(link, topic, data):
     sub = link.subscribe(topic, lambda _msg: None, apply_faults=False, **fresh_params(topic))
@@ -533,7 +534,7 @@ rule_keys = st.sampled_from(["m/**", "**", "minicity/mocap/*", "a/b", "a//b", ""
                              "a/**/**", "a#b", "a?b", "**x"])
 
 
-@settings(max_examples=40, **FUZZ)
+@settings(max_examples=examples(40), **FUZZ)
 @given(st.lists(st.tuples(rule_keys, rule_keys, st.booleans()), min_size=1, max_size=6),
        st.lists(st.binary(max_size=40), max_size=3))
 def test_fault_rule_sets_that_cannot_apply_are_counted_and_not_installed(faults_link, rules,
@@ -569,7 +570,7 @@ def test_fault_rule_sets_that_cannot_apply_are_counted_and_not_installed(faults_
     assert reported == sub.stats
 
 
-@settings(max_examples=60, **FUZZ)
+@settings(max_examples=examples(60), **FUZZ)
 @given(st.lists(st.none() | st.binary(max_size=40) | any_json.map(dump), max_size=8))
 def test_the_link_report_queryable_answers_garbage_with_an_error(faults_link, payloads):
     link = faults_link
@@ -643,10 +644,12 @@ plan_queries = st.builds(
 )
 
 
-@settings(max_examples=40, **FUZZ)
+@settings(max_examples=examples(40), **FUZZ)
 @example(requests=[("merge", b'{"vehicle":"2","path":"E","t0_ns":0,"v0":0.0,"length":0.0}')])
 @example(requests=[("roundabout", b'{"vehicle":"1","path":"E","t0_ns":9223372036854774952,'
-                                  b'"v0":0.0,"length":0.0}')])  # both found by hypothesis
+                                  b'"v0":0.0,"length":0.0}')])
+@example(requests=[("merge", b'{"vehicle":"1","path":"E","t0_ns":1799999990000000000,'
+                             b'"v0":0.5,"length":0.0}')])  # all three found by hypothesis
 @given(st.lists(st.tuples(st.sampled_from(ZONES),
                           st.none() | st.binary(max_size=40) | any_json.map(dump)
                           | shaped_garbage(PlanQueryMsg).map(dump) | plan_queries.map(dump)),
@@ -655,6 +658,7 @@ def test_the_plan_service_answers_every_request_and_lives(mainframe, requests):
     mf, link = mainframe
     start_run(mf, link)
     plans, planned = mf.plans, 0
+    zones = {z: HeldPlans() for z in ZONES}  # what each coordinator holds, from its answers
     for zone, payload in requests:
         ok, err = ask(link, link.keys.key(keys.PLAN, zone=zone), payload)
         assert len(ok) + len(err) == 1
@@ -671,16 +675,52 @@ def test_the_plan_service_answers_every_request_and_lives(mainframe, requests):
                 assert not answer.feasible and answer.binding == "time"
             else:
                 planned += 1
+                zones[zone].answered(asked, answer)
         else:
             assert err and err[0].startswith("bad request")
     assert mf.plans - plans == planned  # only the run's vehicles, on their paths, reach it
-    # still serving: a sound request gets a plan
+    # still serving: a sound request gets a plan, unless what the zone holds rules it out
     zone = ZONES[-1]
     path = next(iter(SCENARIO.road.zones[zone].paths))
     vehicle = next(v for v, p in VEHICLES.items() if p == path)
-    answer = plan_answer(*ask(link, link.keys.key(keys.PLAN, zone=zone),
-                              codec.encode(PlanQueryMsg(vehicle, path, T0 + 3600 * NS, 0.3))))
-    assert (answer.vehicle, answer.path, answer.feasible) == (vehicle, path, True)
+    final = PlanQueryMsg(vehicle, path, T0 + 3600 * NS, 0.3)
+    answer = plan_answer(*ask(link, link.keys.key(keys.PLAN, zone=zone), codec.encode(final)))
+    assert (answer.vehicle, answer.path) == (vehicle, path)
+    feasible, refused_by = zones[zone].expect(final)
+    assert answer.feasible == feasible
+    assert feasible or answer.binding.partition(":")[0] == refused_by
+
+
+class HeldPlans:
+    """The test's model of one coordinator, kept from its answers: the plans it holds (in
+    planning order) and the vehicles it refused (they block their path until they exit)."""
+
+    def __init__(self) -> None:
+        self.held: dict[str, tuple[PlanQueryMsg, PlanAnswerMsg]] = {}
+        self.unplanned: dict[str, PlanQueryMsg] = {}
+
+    def answered(self, q: PlanQueryMsg, a: PlanAnswerMsg) -> None:
+        mine = self.held.get(q.vehicle)
+        if mine is not None and mine[0] == q:  # asked again: the same answer
+            assert a == mine[1]
+        elif mine is not None and list(self.held)[-1] != q.vehicle:  # planned against: kept
+            assert not a.feasible and a.binding == f"held:{list(self.held)[-1]}"
+        elif a.feasible:  # a new plan, or one in place of its own
+            self.held.pop(q.vehicle, None)
+            self.held[q.vehicle] = (q, a)
+            self.unplanned.pop(q.vehicle, None)
+        elif mine is None and a.binding != "order":  # refused: it blocks its path
+            self.unplanned[q.vehicle] = q
+
+    def expect(self, q: PlanQueryMsg) -> tuple[bool, str]:
+        """Whether a sound query later than every other gets a plan; if not, the kind of its
+        binding."""
+        if q.vehicle in self.held and list(self.held)[-1] != q.vehicle:
+            return False, "held"
+        if any(u != q.vehicle and p.path == q.path and p.t0_ns <= q.t0_ns
+               for u, p in self.unplanned.items()):
+            return False, "rear"
+        return True, ""
 
 
 def test_a_request_from_a_vehicle_not_in_the_run_does_not_block_the_zone(mainframe):
@@ -768,7 +808,7 @@ def _decode_error(msg: can.Message) -> bool:
     return False
 
 
-@settings(max_examples=150, **FUZZ)
+@settings(max_examples=examples(150), **FUZZ)
 @given(st.lists(can_frames, min_size=1, max_size=12), st.booleans())
 def test_the_agent_counts_bad_frames_and_keeps_commanding_valid_frames(link, frames_in,
                                                                         driving):
@@ -803,7 +843,7 @@ def test_the_agent_counts_bad_frames_and_keeps_commanding_valid_frames(link, fra
         assert cmd.kind == "brake" and core.mode == "fault"
 
 
-@settings(max_examples=150, **FUZZ)
+@settings(max_examples=examples(150), **FUZZ)
 @given(st.lists(can_frames, min_size=1, max_size=12))
 def test_the_virtual_car_counts_bad_frames_and_its_own_frames_stay_valid(frames_in):
     car = VirtualCar()
@@ -826,7 +866,7 @@ def test_the_virtual_car_counts_bad_frames_and_its_own_frames_stay_valid(frames_
     assert abs(car.motor.erpm) <= car.motor.params.erpm_limit + 1e-6
 
 
-@settings(max_examples=300, **FUZZ)
+@settings(max_examples=examples(300), **FUZZ)
 @given(st.binary(max_size=40) | st.builds(
     lambda head, body: head + body,
     st.builds(lambda flags, dlc, n, arb: b"MCAN\x01" + bytes([flags, dlc, n])
@@ -899,7 +939,7 @@ ids = st.integers(0, 255)
 corruptions = st.sampled_from(["flip", "truncate", "crc", "junk after", "junk before"])
 
 
-@settings(max_examples=250, **FUZZ)
+@settings(max_examples=examples(250), **FUZZ)
 @given(st.lists(st.tuples(mavlink_message(AGENT_KINDS + VEHICLE_KINDS), ids, ids), min_size=1,
                 max_size=3),
        st.none() | st.tuples(corruptions, st.integers(0, 10_000), st.integers(1, 255)),
@@ -975,7 +1015,7 @@ def _drain(udp: MavlinkUdp, datagrams: int) -> list[Any]:
     raise AssertionError("datagrams did not arrive")
 
 
-@settings(max_examples=200, **FUZZ)
+@settings(max_examples=examples(200), **FUZZ)
 @given(st.lists(st.tuples(mavlink_message(AGENT_KINDS + VEHICLE_KINDS),
                           st.sampled_from([3, 3, 3, 4, 255]), st.sampled_from([1, 1, 0, 190])),
                 min_size=1, max_size=25))
@@ -1006,7 +1046,7 @@ def test_the_aerial_agent_survives_any_telemetry_and_its_status_stays_publishabl
     assert codec.decode(codec.encode(status), DroneStatus) == status  # subscribers can read it
 
 
-@settings(max_examples=150, **FUZZ)
+@settings(max_examples=examples(150), **FUZZ)
 @given(st.lists(st.tuples(
     mavlink_message(VEHICLE_KINDS, target_system=st.sampled_from([0, 3, 3, 3, 9]),
                     target_component=st.sampled_from([0, 1, 1, 1, 190]),
@@ -1067,7 +1107,7 @@ def _pose(k: int, tracked: bool, x: float, body: str = "car7") -> MocapPose:
                      0.0, 0.0, 0.0, 0.0, 0.0, 1.0, tracked)
 
 
-@settings(max_examples=200, **FUZZ)
+@settings(max_examples=examples(200), **FUZZ)
 @given(poses, st.randoms(use_true_random=False))
 def test_a_replayed_or_late_pose_never_replaces_a_newer_one(sent, rng):
     arrivals = [_pose(*p) for p in sent]
@@ -1088,7 +1128,7 @@ def test_a_replayed_or_late_pose_never_replaces_a_newer_one(sent, rng):
     assert track.x in {p.x for p in tracked if p.capture_ns == newest}
 
 
-@settings(max_examples=100, **FUZZ)
+@settings(max_examples=examples(100), **FUZZ)
 @given(st.integers(101, 10**12).map(lambda ms: ms * 1_000_000) | st.integers(2**62, 2**63 - 1),
        st.booleans())
 def test_a_pose_stamped_in_the_future_is_dropped_and_the_car_brakes(ahead_ns, driving):
@@ -1107,7 +1147,7 @@ def test_a_pose_stamped_in_the_future_is_dropped_and_the_car_brakes(ahead_ns, dr
     assert core.pose is fresh
 
 
-@settings(max_examples=100, **FUZZ)
+@settings(max_examples=examples(100), **FUZZ)
 @given(st.integers(1, 10**9), st.sampled_from(["trajectory", "speed"]), st.floats(0.0, 0.8))
 def test_a_replayed_stale_reference_never_makes_the_car_drive_on(late_ns, kind, speed):
     core = _car()

@@ -7,10 +7,9 @@ from pathlib import Path
 
 import pytest
 
+from helpers import minicity
 from mainframe.mapfile import decode_map, load_map, map_file
 from minicity.errors import InputError
-
-MINICITY = "/work/main/.venv/bin/minicity"
 
 # P1: east along y = 0, then a left quarter circle; P2: north along x = 1, crossing P1 at (1, 0)
 GOOD = """\
@@ -30,7 +29,7 @@ zones:
 
 
 def _run(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([MINICITY, "map", *args], capture_output=True, text=True, timeout=60)
+    return minicity("map", *args, timeout=60)
 
 
 def _write(tmp_path: Path, text: str) -> Path:

@@ -8,6 +8,7 @@ from hypothesis import strategies as st
 from test_coordinator import ROUNDABOUT, SAFETY
 from test_planning import sampled_short_of, sampled_time_at
 
+from helpers import examples
 from mainframe.coordinator import Coordinator, PlanQuery
 from mainframe.feasibility import Limits
 from mainframe.occupancy import Envelope, Occupant, earliest, latest, window
@@ -33,7 +34,7 @@ def _cover(d: float, v: float, accel: list[float], env: Envelope) -> float:
     return t
 
 
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=examples(30), deadline=None)
 @given(d=st.floats(0.01, 4.0), v=st.floats(0.0, 0.5),
        accel=st.lists(st.floats(-2.0, ENV.umax), min_size=1, max_size=30))
 def test_no_car_within_the_envelope_arrives_before_earliest(d: float, v: float,
@@ -41,7 +42,7 @@ def test_no_car_within_the_envelope_arrives_before_earliest(d: float, v: float,
     assert _cover(d, v, accel, ENV) >= earliest(d, v, ENV) - 2 * DT
 
 
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=examples(30), deadline=None)
 @given(d=st.floats(0.01, 4.0), v=st.floats(0.0, 0.5))
 def test_latest_is_the_slowing_profile(d: float, v: float):
     profile = [ENV.umin] if v > ENV.v_floor else [0.0]

@@ -15,6 +15,7 @@ import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
+from helpers import examples
 from mainframe import planning
 from mainframe.baseline_solvers import lab_plan, scipy_plan
 from mainframe.feasibility import Limits, feasible_set
@@ -191,8 +192,10 @@ def requests(draw: st.DrawFn, max_others: int = 10) -> PlanRequest:
     )  # fmt: skip
 
 
-FAST = settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-SLOW = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+FAST = settings(max_examples=examples(300), deadline=None,
+                suppress_health_check=[HealthCheck.too_slow])
+SLOW = settings(max_examples=examples(40), deadline=None,
+                suppress_health_check=[HealthCheck.too_slow])
 
 # ---------------------------------------------------------------- properties
 

@@ -7,6 +7,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from helpers import examples
 from mainframe.feasibility import Limits, feasible_set
 from mainframe.planning import NoPlan, PlanRequest, ReservationConstraint, plan, verify
 from mainframe.safety import Safety
@@ -30,7 +31,7 @@ def clear_of(traj, res: ReservationConstraint, samples: int = 20_000) -> bool:
     return after or reach <= res.t_from + 1e-6
 
 
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=examples(150), deadline=None)
 @given(
     dist=st.floats(3.0, 6.0),
     v0=st.floats(0.2, 0.5),

@@ -8,6 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from helpers import examples
 from mainframe.trajectory import (
     Trajectory,
     cubic,
@@ -94,7 +95,7 @@ def test_cubic_root_finds_a_root_in_a_sign_changing_bracket(c3, c2, c1, c0):
     )
 
 
-@settings(max_examples=200)
+@settings(max_examples=examples(200))
 @given(st.floats(-0.01, 0.01), st.floats(-0.1, 0.1), st.floats(0.1, 1.0), st.floats(0.0, 1.0))
 def test_increasing_root_agrees_with_bisection(c3, c2, c1, frac):
     tau_f = 5.0
