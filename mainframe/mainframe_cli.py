@@ -29,7 +29,7 @@ from mainframe.messages import answer_message, event_message, reference_message
 from mainframe.monitor import SafetyMonitor
 from mainframe.scenario import DroneSpec, Scenario, load_scenario
 from mainframe.world import World
-from minicity.clock import ClockFilter
+from minicity.clock_offsets import ClockFilter
 from minicity.config import LinkConfig, add_link_args, downsampled, link_config
 from minicity.errors import LinkError
 from minicity.link import Link, Publisher
@@ -345,7 +345,7 @@ class Mainframe:
 
     def clock_thread(self, stop: threading.Event) -> None:
         """Every host's clock offset at 4 Hz into the safety monitor: per host the best
-        exchange of the last 2 s (`minicity.clock.ClockFilter`)."""
+        exchange of the last 2 s (`minicity.clock_offsets.ClockFilter`)."""
         clocks = ClockFilter(window=8)
         while not stop.is_set() and not self.stop_run.is_set():
             t = time.monotonic()

@@ -48,7 +48,7 @@ class SafetyMonitor:
             self._tracking_since.pop(car, None)
 
     def on_clock(self, host: str, offset_ns: int, now_ns: int) -> None:
-        """A host's clock offset from the mainframe's (minicity.clock)."""
+        """A host's clock offset from the mainframe's (minicity.clock_offsets)."""
         ms = offset_ns / 1e6
         self.clock_ms[host] = ms
         if abs(ms) > self.params.clock_limit_ms:

@@ -1,108 +1,248 @@
-"""Clock offsets between hosts, measured through Zenoh's hybrid logical clock (HLC).
+"""The clock every shell is handed: the time now, and calls at a time, after a delay or every
+period. In `hil` it is the wall clock, with one thread that makes the calls; in `sim` it is a
+virtual clock that one event queue advances, so a whole run is stepped in one thread, as fast
+as the work allows and the same every time.
 
-Every process answers `admin/clock/<kind>/<id>` with a reply stamped by its session's HLC,
-whose physical part is the host's wall clock. The asker notes its own clock when it sends the
-query (t1) and when each reply arrives (t3): the host is `remote − (t1 + t3)/2` ahead, within
-half the round trip (NTP's estimate; the round trip is reported with it). Across machines the
-lab runs chrony/PTP, and the mainframe's safety monitor stops a run whose offsets drift.
+A shell never reads the time or sleeps by itself: with the clock handed in, the same code runs
+in both modes (cpm_lib's `Timer` with simulated time is the model). Calls of one clock never
+overlap: each runs to its end before the next.
 
-`MINICITY_CLOCK_SKEW_MS` makes a process's readings that much ahead: a rehearsal knob for the
-monitor (a deployment plan's `clock_skew_ms`), as no clock can be set per namespace here.
+A `Node` is one process's share of a virtual clock: its calls can be paused and resumed
+(SIGSTOP/SIGCONT: what fell due meanwhile runs on resume, once per periodic call) or killed
+(`kill -9`: they never run again).
 """
 
 from __future__ import annotations
 
-import datetime
-import os
-import socket
+import heapq
+import itertools
+import logging
+import threading
 import time
-from collections import deque
-from dataclasses import dataclass
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from typing import Any
 
-import zenoh
-
-from schemas import codec
-from schemas.admin import ClockReading
-
-
-@dataclass(frozen=True, slots=True)
-class ClockSample:
-    node: str
-    host: str
-    offset_ns: int  # how far the host's clock is ahead of the asker's
-    rtt_ns: int
+log = logging.getLogger("minicity.clock")
+NS = 1_000_000_000
 
 
-class ClockFilter:
-    """Per host, the exchange with the shortest round trip over the last `window` rounds
-    (NTP's clock filter): a slow reply's error, up to half its round trip, is not taken while
-    a fast one is at hand. All processes of a host count, as they share its clock."""
+class Node:
+    """What a process fault acts on: every call and delivery of one process."""
 
-    def __init__(self, window: int = 8) -> None:
-        self.window = window
-        self._rounds: dict[str, deque[ClockSample]] = {}
+    __slots__ = ("name", "paused", "dead", "_parked", "_clock")
 
-    def add(self, samples: list[ClockSample]) -> dict[str, ClockSample]:
-        """One round's samples in; every host's current best out."""
-        best: dict[str, ClockSample] = {}
-        for c in samples:
-            if c.host not in best or c.rtt_ns < best[c.host].rtt_ns:
-                best[c.host] = c
-        for host, c in best.items():
-            self._rounds.setdefault(host, deque(maxlen=self.window)).append(c)
-        return {h: min(r, key=lambda c: c.rtt_ns) for h, r in self._rounds.items()}
+    def __init__(self, name: str, clock: VirtualClock) -> None:
+        self.name = name
+        self.paused = False
+        self.dead = False
+        self._parked: list[Timer] = []
+        self._clock = clock
+
+    def pause(self) -> None:
+        self.paused = True
+
+    def resume(self) -> None:
+        """What fell due while paused runs now, in the order it fell due."""
+        self.paused = False
+        parked, self._parked = self._parked, []
+        for timer in parked:
+            if not timer.cancelled:
+                self._clock._push(timer, self._clock.now_ns())
+
+    def kill(self) -> None:
+        self.dead = True
+        self._parked.clear()
 
 
-def host_name() -> str:
-    """The host a process runs on: MINICITY_HOST (a deployment's name), else the hostname."""
-    return os.environ.get("MINICITY_HOST") or socket.gethostname()
+class Timer:
+    """A call the clock will make; `cancel` stops it (a periodic one stops repeating)."""
+
+    __slots__ = ("when_ns", "fn", "args", "period_ns", "cancelled", "node")
+
+    def __init__(self, when_ns: int, fn: Callable[..., Any], args: tuple[Any, ...],
+                 period_ns: int = 0, node: Node | None = None) -> None:
+        self.when_ns = when_ns
+        self.fn = fn
+        self.args = args
+        self.period_ns = period_ns
+        self.cancelled = False
+        self.node = node
+
+    def cancel(self) -> None:
+        self.cancelled = True
+
+    def next_after(self, now_ns: int) -> int:
+        """A periodic call's next time: on its schedule, skipping the ticks already missed."""
+        missed = max(0, (now_ns - self.when_ns) // self.period_ns)
+        return self.when_ns + (missed + 1) * self.period_ns
 
 
-def skew() -> datetime.timedelta:
+class Clock(ABC):
+    """Unix time in ns (real or virtual), and calls at given times."""
+
+    node: Node | None = None  # the process its calls belong to (a virtual clock's)
+    closed = False
+
+    @abstractmethod
+    def now_ns(self) -> int: ...
+
+    @abstractmethod
+    def _schedule(self, timer: Timer) -> Timer: ...
+
+    def call_at(self, when_ns: int, fn: Callable[..., Any], *args: Any) -> Timer:
+        return self._schedule(Timer(when_ns, fn, args, 0, self.node))
+
+    def call_after(self, delay_s: float, fn: Callable[..., Any], *args: Any) -> Timer:
+        return self.call_at(self.now_ns() + round(delay_s * NS), fn, *args)
+
+    def every(self, period_ns: int, fn: Callable[..., Any], *args: Any,
+              first_ns: int | None = None) -> Timer:
+        """`fn(*args)` at `first_ns` (default: one period from now), then once a period; a call
+        that comes late does not bring the next ones forward, and ticks missed are skipped."""
+        if period_ns <= 0:
+            raise ValueError(f"period must be > 0 ns, got {period_ns}")
+        first = self.now_ns() + period_ns if first_ns is None else first_ns
+        return self._schedule(Timer(first, fn, args, period_ns, self.node))
+
+    def close(self) -> None:
+        """Make no more calls (a virtual clock: its owner stops running it)."""
+        self.closed = True
+
+
+class WallClock(Clock):
+    """The wall clock; one thread makes the calls, started by the first one."""
+
+    def __init__(self, name: str = "minicity-clock") -> None:
+        self._name = name
+        self._heap: list[tuple[int, int, Timer]] = []
+        self._order = itertools.count()
+        self._cv = threading.Condition()
+        self._thread: threading.Thread | None = None
+
+    def now_ns(self) -> int:
+        return time.time_ns()
+
+    def _schedule(self, timer: Timer) -> Timer:
+        with self._cv:
+            if self.closed:
+                timer.cancelled = True
+                return timer
+            order = next(self._order)
+            heapq.heappush(self._heap, (timer.when_ns, order, timer))
+            if self._thread is None:
+                self._thread = threading.Thread(target=self._run, name=self._name, daemon=True)
+                self._thread.start()
+            elif self._heap[0][1] == order:  # a new earliest call: wake the thread to re-arm
+                self._cv.notify()
+        return timer
+
+    def pending(self) -> int:
+        with self._cv:
+            return sum(1 for _, _, t in self._heap if not t.cancelled)
+
+    def close(self) -> None:
+        """Stop the thread; calls not yet made are dropped."""
+        with self._cv:
+            self.closed = True
+            self._heap.clear()
+            self._cv.notify()
+        if self._thread is not None and self._thread is not threading.current_thread():
+            self._thread.join(timeout=2.0)
+
+    def _run(self) -> None:
+        while True:
+            with self._cv:
+                while not self.closed and (
+                        not self._heap or self._heap[0][0] > time.time_ns()):
+                    timeout = (self._heap[0][0] - time.time_ns()) / NS if self._heap else None
+                    self._cv.wait(timeout)
+                if self.closed:
+                    return
+                _, _, timer = heapq.heappop(self._heap)
+            _call(timer)
+            if timer.period_ns and not timer.cancelled:
+                timer.when_ns = timer.next_after(time.time_ns())
+                self._schedule(timer)
+
+
+class VirtualClock(Clock):
+    """Virtual Unix time, advanced by `run_until` from one call to the next. Calls due at the
+    same time run in the order they were made: deterministic, run after run."""
+
+    def __init__(self, start_ns: int) -> None:
+        self._now = start_ns
+        self._heap: list[tuple[int, int, Timer]] = []
+        self._order = itertools.count()
+        self.calls = 0
+
+    def now_ns(self) -> int:
+        return self._now
+
+    def node_clock(self, name: str) -> NodeClock:
+        """A clock for one process: its calls pause, resume and die with its `node`."""
+        return NodeClock(self, Node(name, self))
+
+    def _schedule(self, timer: Timer) -> Timer:
+        self._push(timer, timer.when_ns)
+        return timer
+
+    def call_soon(self, node: Node | None, fn: Callable[..., Any], *args: Any) -> None:
+        """`fn(*args)` now, after the calls already due now, as one of `node`'s."""
+        heapq.heappush(self._heap, (self._now, next(self._order),
+                                    Timer(self._now, fn, args, 0, node)))
+
+    def _push(self, timer: Timer, when_ns: int) -> None:
+        timer.when_ns = max(when_ns, self._now)
+        heapq.heappush(self._heap, (timer.when_ns, next(self._order), timer))
+
+    def next_ns(self) -> int | None:
+        """When the next call is due (None: nothing scheduled)."""
+        while self._heap and self._heap[0][2].cancelled:
+            heapq.heappop(self._heap)
+        return self._heap[0][0] if self._heap else None
+
+    def run_until(self, end_ns: int, stop: Callable[[], bool] | None = None) -> None:
+        """Make every call due up to `end_ns` (also those they schedule on the way), then stand
+        at `end_ns`; with `stop`, end early, after the first call that makes it true."""
+        heap = self._heap
+        while heap and heap[0][0] <= end_ns:
+            when, _, timer = heapq.heappop(heap)
+            if timer.cancelled:
+                continue
+            node = timer.node
+            if node is not None:
+                if node.dead:
+                    continue
+                if node.paused:
+                    node._parked.append(timer)
+                    continue
+            self._now = when
+            self.calls += 1
+            _call(timer)
+            if timer.period_ns and not timer.cancelled:
+                self._push(timer, timer.next_after(when))
+            if stop is not None and stop():
+                return
+        self._now = max(self._now, end_ns)
+
+
+class NodeClock(Clock):
+    """One process's view of a virtual clock (see `Node`)."""
+
+    def __init__(self, clock: VirtualClock, node: Node) -> None:
+        self.clock = clock
+        self.node = node
+
+    def now_ns(self) -> int:
+        return self.clock._now
+
+    def _schedule(self, timer: Timer) -> Timer:
+        return self.clock._schedule(timer)
+
+
+def _call(timer: Timer) -> None:
     try:
-        return datetime.timedelta(milliseconds=float(os.environ.get("MINICITY_CLOCK_SKEW_MS")
-                                                     or 0.0))
-    except ValueError:
-        return datetime.timedelta(0)
-
-
-def offset_ns(t_send: int, remote: int, t_recv: int) -> int:
-    """The remote clock's lead over ours, from one exchange (NTP's offset estimate)."""
-    return remote - (t_send + t_recv) // 2
-
-
-def serve_clock(session: zenoh.Session, key: str, node: str) -> zenoh.Queryable:
-    """Answer clock queries on `key` with an HLC-stamped reply."""
-    reading = codec.encode(ClockReading(node, host_name()))
-    lead = skew()
-
-    def on_query(query: zenoh.Query) -> None:
-        with query:
-            ts = session.new_timestamp()
-            if lead:
-                ts = zenoh.Timestamp(ts.get_time() + lead, ts.get_id())
-            query.reply(key, reading, encoding=zenoh.Encoding.APPLICATION_JSON, timestamp=ts)
-
-    return session.declare_queryable(key, on_query)
-
-
-def read_clocks(session: zenoh.Session, expr: str, timeout_s: float) -> list[ClockSample]:
-    """One exchange with every process answering on `expr`; unstamped or bad replies are
-    left out."""
-    t_send = time.time_ns()
-    replies = session.get(expr, timeout=timeout_s, target=zenoh.QueryTarget.ALL,
-                          consolidation=zenoh.ConsolidationMode.NONE)
-    out = []
-    for reply in replies:
-        t_recv = time.time_ns()
-        ok = reply.ok
-        if ok is None or ok.timestamp is None:
-            continue
-        try:
-            who = codec.decode(ok.payload.to_bytes(), ClockReading)
-        except ValueError:
-            continue
-        remote = ok.timestamp.get_time_as_ntp64().as_nanos()
-        out.append(ClockSample(who.node, who.host, offset_ns(t_send, remote, t_recv),
-                               t_recv - t_send))
-    return out
+        timer.fn(*timer.args)
+    except Exception:
+        log.exception("call of %r failed", timer.fn)

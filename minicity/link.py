@@ -1,16 +1,17 @@
-"""The link: Zenoh sessions with typed publishers and subscribers, queryables, liveliness and
-fault injection.
+"""The link: typed publishers and subscribers, queryables, liveliness and fault injection, over
+a transport (`minicity.transport`: Zenoh, or in-process on a virtual clock) and a clock.
 
 A process opens one `Link` (a context manager). Everything it sends or receives goes through
 the key registry (`schemas.keys`) and is encoded and validated by `schemas.codec`. A bad payload
 is counted, logged rate-limited and dropped: nothing received can raise into the process. Every
 link declares a liveliness token `<prefix>/alive/<kind>/<id>`, follows the fault rule set on
-`<prefix>/admin/faults`, and answers `<prefix>/admin/link/<kind>/<id>` with its counters.
+`<prefix>/admin/faults`, and answers `<prefix>/admin/link/<kind>/<id>` with its counters. The
+time it stamps and delays by is its clock's (`minicity.clock`), so the same shell runs in both
+modes.
 """
 
 from __future__ import annotations
 
-import json
 import logging
 import os
 import threading
@@ -19,14 +20,14 @@ from collections.abc import Callable, Iterable
 from typing import Any, Generic, TypeVar
 
 import msgspec
-import zenoh
 
-from minicity.clock import ClockSample, read_clocks, serve_clock
+from minicity.clock import Clock, WallClock
+from minicity.clock_offsets import ClockSample
 from minicity.config import LinkConfig
 from minicity.errors import LinkError
 from minicity.faults import FaultChannel, FaultEngine, check_rule
 from minicity.ratelog import RateLimitedLog
-from minicity.scheduler import Scheduler
+from minicity.transport import Declared, QueryError, Transport
 from schemas import codec
 from schemas.admin import FaultRuleSet, LinkQuery, LinkReport, SubscriptionStats
 from schemas.header import Header
@@ -45,60 +46,23 @@ class RejectedError(ValueError):
     same (a check the schema cannot express): counted as a bad payload, not a handler error."""
 
 
-def zenoh_config(cfg: LinkConfig) -> zenoh.Config:
-    """A Zenoh config from a LinkConfig: never multicast scouting (traffic stays where the
-    endpoints say), gossip between peers so a mesh forms from one meeting point."""
-    zc = zenoh.Config()
-    settings: dict[str, Any] = {
-        "mode": cfg.mode,
-        "connect/endpoints": cfg.connect,
-        "listen/endpoints": cfg.listen,
-        "scouting/multicast/enabled": False,
-        "scouting/gossip/enabled": cfg.gossip,
-        "transport/link/tx/lease": cfg.lease_ms,
-        # Zenoh holds a batch up to 1 ms for more messages when its transmit thread is busy;
-        # at every hop. A frame's 60 poses through the router: p99 3.2–3.5 ms with the hold,
-        # 1.9–2.1 ms without (60-pose bursts to a client of the router, nothing else running).
-        "transport/link/tx/queue/batching/time_limit": 0,
-    }
-    settings.update(cfg.zenoh)
-    for path, value in settings.items():
-        zc.insert_json5(path, json.dumps(value))
-    return zc
-
-
-def in_network_thread(fn: Callable[[zenoh.Sample], None]) -> zenoh.handlers.Callback:
-    """`fn` called in the Zenoh thread that received the sample. zenoh-python's default runs a
-    Python callback in a thread of its own, fed through a channel: one more wake-up and GIL
-    hand-off per message (`bench e2e --cars 1` p50 0.97 → 0.88 ms, docs/performance.md). So a
-    callback must be short and must never wait on Zenoh (no request): it holds up its link."""
-    return zenoh.handlers.Callback(fn, indirect=False)
-
-
 class Publisher(Generic[T]):
     """Sends one topic's messages on one key; stamps headers with `header()`.
 
-    Any thread may send (a subscriber's callback often does); `close` may come from another
-    while one sends, so the Zenoh publisher is used under a lock — zenoh-python refuses a
-    concurrent undeclare ("Already borrowed") — and a closed publisher drops what it is given.
+    Any thread may send (a subscriber's callback often does), and `close` may come from another
+    while one sends: a closed publisher drops what it is given.
     """
 
     def __init__(self, link: Link, topic: Topic[T], key: str) -> None:
         self.key = key
         self.topic = topic
         self._link = link
+        self._now = link.clock.now_ns
         self._seq = 0
         self._seq_lock = threading.Lock()
-        self._lock = threading.Lock()  # guards _pub and _closed
-        self._closed = False
-        self._pub = link.session.declare_publisher(
-            key,
-            encoding=zenoh.Encoding.APPLICATION_JSON,
-            congestion_control=(
-                zenoh.CongestionControl.BLOCK if topic.reliable else zenoh.CongestionControl.DROP
-            ),
-            express=topic.express,
-        )
+        self._sender = link.transport.sender(key, reliable=topic.reliable,
+                                             express=topic.express)
+        self._send = self._sender.put
         self._faults: FaultChannel = link.faults.channel(f"pub:{key}", "send")
 
     def header(self, stamp_ns: int | None = None) -> Header:
@@ -106,14 +70,14 @@ class Publisher(Generic[T]):
         with self._seq_lock:
             seq = self._seq
             self._seq += 1
-        return Header(self._link.node, seq, time.time_ns() if stamp_ns is None else stamp_ns)
+        return Header(self._link.node, seq, self._now() if stamp_ns is None else stamp_ns)
 
     def matched(self) -> bool:
         """True once at least one subscriber anywhere matches this key."""
-        with self._lock:
-            return not self._closed and bool(self._pub.matching_status.matching)
+        return self._sender.matched()
 
     def wait_matched(self, timeout_s: float) -> bool:
+        """Poll `matched` on the wall clock (tools and tests of real processes)."""
         deadline = time.monotonic() + timeout_s
         while not self.matched():
             if time.monotonic() > deadline:
@@ -125,7 +89,7 @@ class Publisher(Generic[T]):
         self.put_bytes(codec.encode(msg))
 
     def put_bytes(self, payload: bytes) -> None:
-        for _ in range(self._route(payload, time.time_ns())):
+        for _ in range(self._route(payload, self._now())):
             self._send(payload)
 
     def _route(self, payload: bytes, now_ns: int) -> int:
@@ -136,23 +100,11 @@ class Publisher(Generic[T]):
             return 1
         for d in delays:
             if d > 0:
-                self._link.scheduler.call_later(d, self._send, payload)
+                self._link.clock.call_after(d, self._send, payload)
         return sum(1 for d in delays if d <= 0)
 
-    def _send(self, payload: bytes) -> None:
-        with self._lock:
-            if not self._closed:
-                self._pub.put(payload)
-
     def close(self) -> None:
-        with self._lock:
-            if self._closed:
-                return
-            self._closed = True
-            try:
-                self._pub.undeclare()
-            except zenoh.ZError:
-                pass
+        self._sender.close()
 
 
 def put_burst(burst: Iterable[tuple[Publisher[Any], bytes]]) -> None:
@@ -161,8 +113,7 @@ def put_burst(burst: Iterable[tuple[Publisher[Any], bytes]]) -> None:
     wake-up across CPUs is slow on this VM; puts a few µs apart wake it for nearly every one.
     60 poses back to back take 0.19–0.23 ms, spread by the Python between them 0.34–0.42 ms
     (a subscriber in another process; docs/mocap.md)."""
-    now_ns = time.time_ns()
-    due = [(pub, payload, pub._route(payload, now_ns)) for pub, payload in burst]
+    due = [(pub, payload, pub._route(payload, pub._now())) for pub, payload in burst]
     for pub, payload, copies in due:
         for _ in range(copies):
             pub._send(payload)
@@ -170,8 +121,8 @@ def put_burst(burst: Iterable[tuple[Publisher[Any], bytes]]) -> None:
 
 class Subscription(Generic[T]):
     """Receives one topic on a key expression, through the fault layer, decoded and validated.
-    The callback runs in Zenoh's network thread (`in_network_thread`): it hands work on, it
-    does not wait.
+    Over Zenoh the callback runs in its network thread (`zenoh_transport.in_network_thread`):
+    it hands work on, it does not wait.
 
     Counters live in `stats`; `handle()` is the whole receive pipeline (also used by benchmarks).
     """
@@ -193,12 +144,13 @@ class Subscription(Generic[T]):
         self._max = link.config.max_payload_bytes
         stream = f"sub:{expr}:{len(link._subscriptions)}"  # stable: seeds repeat run to run
         self._faults = link.faults.channel(stream, "receive") if apply_faults else None
-        self._sub = link.session.declare_subscriber(expr, in_network_thread(self._on_sample))
+        self._now = link.clock.now_ns
+        self._sub = link.transport.subscribe(expr, self._on_sample)
 
-    def _on_sample(self, sample: zenoh.Sample) -> None:
+    def _on_sample(self, key: str, payload: bytes) -> None:
         try:
-            self.handle(str(sample.key_expr), sample.payload.to_bytes())
-        except Exception:  # never let anything escape into Zenoh's thread
+            self.handle(key, payload)
+        except Exception:  # never let anything escape into the transport's thread
             self._link.ratelog.warning(f"sub-crash:{self.expr}", "receive on %s failed", self.expr)
 
     def handle(self, key: str, payload: bytes) -> None:
@@ -214,7 +166,7 @@ class Subscription(Generic[T]):
                 self._max,
             )
             return
-        delays = self._faults.decide(key, time.time_ns()) if self._faults is not None else None
+        delays = self._faults.decide(key, self._now()) if self._faults is not None else None
         if delays is None:
             self._deliver(key, payload)
             return
@@ -225,7 +177,7 @@ class Subscription(Generic[T]):
             if d <= 0:
                 self._deliver(key, payload)
             else:
-                self._link.scheduler.call_later(d, self._deliver, key, payload)
+                self._link.clock.call_after(d, self._deliver, key, payload)
 
     def _deliver(self, key: str, payload: bytes) -> None:
         st = self.stats
@@ -252,36 +204,19 @@ class Subscription(Generic[T]):
         st.delivered += 1
 
     def close(self) -> None:
-        try:
-            self._sub.undeclare()
-        except zenoh.ZError:
-            pass
-
-
-class Closable:
-    """A Zenoh declaration that can be undeclared twice without error."""
-
-    def __init__(self, declared: Any) -> None:
-        self._declared: Any = declared
-
-    def close(self) -> None:
-        if self._declared is not None:
-            try:
-                self._declared.undeclare()
-            except zenoh.ZError:
-                pass
-            self._declared = None
+        self._sub.close()
 
 
 class RawSubscription:
-    """Bytes as they are on the wire, without decoding or faults, pulled by one consumer thread
-    (the recorder). Zenoh queues samples in a bounded FIFO without taking the GIL, and when the
-    FIFO is full it holds the sender back instead of dropping: a log loses nothing.
+    """Bytes as they are on the wire, without decoding or faults, pulled by one consumer (the
+    recorder). Over Zenoh a full queue holds the sender back instead of dropping: a log loses
+    nothing.
     """
 
     def __init__(self, link: Link, expr: str, capacity: int = 1 << 17) -> None:
         self.stats = SubscriptionStats(key=expr)
-        self._sub = link.session.declare_subscriber(expr, zenoh.handlers.FifoChannel(capacity))
+        self._now = link.clock.now_ns
+        self._sub = link.transport.fifo(expr, capacity)
 
     def poll(self) -> tuple[str, bytes, int] | None:
         """The next (key, payload, receive time in Unix ns), or None if nothing is waiting."""
@@ -290,13 +225,10 @@ class RawSubscription:
             return None
         self.stats.received += 1
         self.stats.delivered += 1
-        return str(sample.key_expr), sample.payload.to_bytes(), time.time_ns()
+        return sample[0], sample[1], self._now()
 
     def close(self) -> None:
-        try:
-            self._sub.undeclare()
-        except zenoh.ZError:
-            pass
+        self._sub.close()
 
 
 class ArrivalLog:
@@ -313,12 +245,12 @@ class ArrivalLog:
     def __init__(self, link: Link, expr: str) -> None:
         self.stats = SubscriptionStats(key=expr)
         self._log: list[tuple[int, bytes]] = []
-        keep, now = self._log.append, time.time_ns
+        keep, now = self._log.append, link.clock.now_ns
 
-        def on_sample(sample: zenoh.Sample) -> None:
-            keep((now(), sample.payload.to_bytes()))
+        def on_sample(_key: str, payload: bytes) -> None:
+            keep((now(), payload))
 
-        self._sub = link.session.declare_subscriber(expr, on_sample)
+        self._sub = link.transport.subscribe(expr, on_sample, inline=False)
 
     def take(self) -> list[tuple[int, bytes]]:
         """(receipt time in Unix ns, payload) of every sample since the last take."""
@@ -330,17 +262,15 @@ class ArrivalLog:
         return log
 
     def close(self) -> None:
-        try:
-            self._sub.undeclare()
-        except zenoh.ZError:
-            pass
+        self._sub.close()
 
 
 class Link:
-    """One process's connection to the city: a Zenoh session plus minicity's contracts.
+    """One process's connection to the city: a transport plus minicity's contracts.
 
     `kind` and `id` name the process (node `kind/id`, e.g. `agent/7`) in liveliness tokens,
-    headers and fault rules.
+    headers and fault rules. Without a `transport` the link opens a Zenoh session from
+    `config`; without a `clock` it keeps the wall clock (and closes it with itself).
     """
 
     def __init__(
@@ -350,6 +280,8 @@ class Link:
         id: str,
         *,
         follow_faults: bool = True,
+        transport: Transport | None = None,
+        clock: Clock | None = None,
     ) -> None:
         self.config = config
         self.keys = Keys(config.prefix)
@@ -357,37 +289,40 @@ class Link:
         self.id = check_chunk(id, "id")
         self.node = f"{kind}/{id}"
         self.ratelog = RateLimitedLog(log)
-        self.scheduler = Scheduler()
         for rule in config.faults:
             check_rule(rule)
+        self.clock: Clock = clock or WallClock(f"clock-{self.node}")
+        self._own_clock = clock is None
         self.faults = FaultEngine(self.node, config.faults)
         self.closed = False
-        self._closeables: list[Publisher[Any] | Subscription[Any] | RawSubscription | Closable] = []
+        self._closeables: list[Publisher[Any] | Subscription[Any] | RawSubscription
+                               | ArrivalLog | Declared] = []
         self._subscriptions: list[Subscription[Any] | RawSubscription | ArrivalLog] = []
-        try:
-            self.session = zenoh.open(zenoh_config(config))
-        except zenoh.ZError as exc:
-            raise LinkError(f"cannot open Zenoh session ({config.mode}): {exc}") from None
-        self._token: Closable | None = None
-        self._closeables.append(Closable(serve_clock(  # every process: its host's clock
-            self.session, self.keys.key(CLOCK, kind=kind, id=id), self.node)))
+        if transport is None:
+            from minicity.zenoh_transport import ZenohTransport  # sim never opens a session
+
+            transport = ZenohTransport(config)
+        self.transport = transport
+        self.session: Any = getattr(transport, "session", None)  # Zenoh's, for raw tests
+        self._token: Declared | None = None
+        self._closeables.append(transport.serve_clock(  # every process: its host's clock
+            self.keys.key(CLOCK, kind=kind, id=id), self.node))
         if follow_faults:
             self.subscribe(FAULT_RULES, self._on_rules, apply_faults=False)
             self.serve(LINK_REPORT, self._report, kind=kind, id=id)
-            # Discovery of the others takes a few ms after open: ask for their rule set in the
-            # background rather than delay every process's start.
-            fetcher = threading.Thread(target=self._fetch_rules, name="fault-rules", daemon=True)
-            fetcher.start()
+            if transport.threaded:
+                # Discovery of the others takes a few ms after open: ask for their rule set in
+                # the background rather than delay every process's start.
+                threading.Thread(target=self._fetch_rules, name="fault-rules",
+                                 daemon=True).start()
+            else:
+                self._fetch_rules()
 
     def ready(self) -> None:
         """Declare this process's liveliness token: call once its subscriptions are in place,
         so whoever waits for it can rely on being heard. Safe to call twice."""
         if self._token is None:
-            self._token = Closable(
-                self.session.liveliness().declare_token(
-                    self.keys.key(ALIVE, kind=self.kind, id=self.id)
-                )
-            )
+            self._token = self.transport.token(self.keys.key(ALIVE, kind=self.kind, id=self.id))
             self._closeables.append(self._token)
 
     # --- context manager -------------------------------------------------------------
@@ -402,13 +337,11 @@ class Link:
         if self.closed:
             return
         self.closed = True
-        self.scheduler.close()
+        if self._own_clock:
+            self.clock.close()
         for c in reversed(self._closeables):
             c.close()
-        try:
-            self.session.close()
-        except zenoh.ZError:
-            pass
+        self.transport.close()
 
     # --- pub/sub ---------------------------------------------------------------------
     def publisher(self, topic: Topic[T], **params: str) -> Publisher[T]:
@@ -446,37 +379,28 @@ class Link:
 
     def put_raw(self, key: str, payload: bytes) -> None:
         """Send bytes on a key (replay): no stamping, no faults."""
-        self.session.put(key, payload, encoding=zenoh.Encoding.APPLICATION_JSON)
+        self.transport.put(key, payload)
 
     # --- request/reply ---------------------------------------------------------------
-    def serve(self, service: Service[Q, R], handler: Callable[[Q], R], **params: str) -> Closable:
+    def serve(self, service: Service[Q, R], handler: Callable[[Q], R], **params: str) -> Declared:
         """Answer requests on `service`; a bad request gets an error reply, never a crash."""
         key = self.keys.key(service, **params)
         decoder = codec.decoder(service.request)
 
-        def on_query(query: zenoh.Query) -> None:
-            # Ended explicitly (drop on exit): a log record that keeps the exception keeps its
-            # traceback, this frame and the query, and the asker would wait out its timeout.
-            with query:
-                answer(query)
-
-        def answer(query: zenoh.Query) -> None:
+        def answer(payload: bytes | None) -> bytes:
             try:
-                payload = query.payload.to_bytes() if query.payload is not None else b"{}"
-                request = decoder.decode(payload)
+                request = decoder.decode(b"{}" if payload is None else payload)
             except _DECODE_ERRORS as exc:
                 self.ratelog.warning(f"badq:{key}", "bad request on %s: %s", key, exc)
-                query.reply_err(f"bad request: {exc}")
-                return
+                raise QueryError(f"bad request: {exc}") from None
             try:
                 reply = handler(request)
             except Exception as exc:
                 log.exception("service %s failed", key)
-                query.reply_err(f"{type(exc).__name__}: {exc}")
-                return
-            query.reply(key, codec.encode(reply), encoding=zenoh.Encoding.APPLICATION_JSON)
+                raise QueryError(f"{type(exc).__name__}: {exc}") from None
+            return codec.encode(reply)
 
-        q = Closable(self.session.declare_queryable(key, on_query))
+        q = self.transport.queryable(key, answer)
         self._closeables.append(q)
         return q
 
@@ -488,21 +412,15 @@ class Link:
         Error replies and undecodable replies are logged and left out.
         """
         expr = self.keys.expr(service, **params)
-        replies = self.session.get(
-            expr,
-            payload=codec.encode(request),
-            timeout=timeout_s,
-            target=zenoh.QueryTarget.ALL,
-            consolidation=zenoh.ConsolidationMode.NONE,
-        )
+        replies = self.transport.get(expr, codec.encode(request), timeout_s)
         decoder = codec.decoder(service.reply)
         out: list[R] = []
         for reply in replies:
             if reply.ok is None:
-                log.warning("error reply on %s: %s", expr, _text(reply.err.payload.to_bytes()))
+                log.warning("error reply on %s: %s", expr, reply.err)
                 continue
             try:
-                out.append(decoder.decode(reply.ok.payload.to_bytes()))
+                out.append(decoder.decode(reply.ok))
             except _DECODE_ERRORS as exc:
                 self.ratelog.warning(f"badr:{expr}", "bad reply on %s: %s", expr, exc)
         return out
@@ -518,41 +436,34 @@ class Link:
 
     def clocks(self, timeout_s: float = 0.25) -> list[ClockSample]:
         """How far ahead of this process's clock every other process's host is."""
-        return read_clocks(self.session, self.keys.expr(CLOCK), timeout_s)
+        return self.transport.read_clocks(self.keys.expr(CLOCK), timeout_s)
 
     # --- liveliness ------------------------------------------------------------------
     def alive(self, kind: str | None = None, timeout_s: float = 1.0) -> set[tuple[str, str]]:
         """The (kind, id) of every process whose token is present now."""
         params = {"kind": kind} if kind else {}
         out: set[tuple[str, str]] = set()
-        for reply in self.session.liveliness().get(
-            self.keys.expr(ALIVE, **params), timeout=timeout_s
-        ):
-            if reply.ok is not None:
-                found = self.keys.match(str(reply.ok.key_expr))
-                if found:
-                    out.add((found[1]["kind"], found[1]["id"]))
+        for key in self.transport.tokens(self.keys.expr(ALIVE, **params), timeout_s):
+            found = self.keys.match(key)
+            if found:
+                out.add((found[1]["kind"], found[1]["id"]))
         return out
 
     def watch_alive(
         self, callback: Callable[[str, str, bool], None], kind: str | None = None
-    ) -> Closable:
+    ) -> Declared:
         """Call `callback(kind, id, alive)` for every process present now and every change."""
         params = {"kind": kind} if kind else {}
 
-        def on_change(sample: zenoh.Sample) -> None:
-            found = self.keys.match(str(sample.key_expr))
+        def on_change(key: str, present: bool) -> None:
+            found = self.keys.match(key)
             if found:
                 try:
-                    callback(found[1]["kind"], found[1]["id"], sample.kind == zenoh.SampleKind.PUT)
+                    callback(found[1]["kind"], found[1]["id"], present)
                 except Exception:
                     log.exception("liveliness handler failed")
 
-        sub = Closable(
-            self.session.liveliness().declare_subscriber(
-                self.keys.expr(ALIVE, **params), on_change, history=True
-            )
-        )
+        sub = self.transport.watch_tokens(self.keys.expr(ALIVE, **params), on_change)
         self._closeables.append(sub)
         return sub
 
@@ -572,8 +483,10 @@ class Link:
         """A late joiner takes the newest rule set any running process holds."""
         try:
             reports = self.request(LINK_REPORT, LinkQuery(), timeout_s=0.5)
-        except zenoh.ZError:
-            return  # the link closed before the answers came: there is nothing to follow
+        except Exception:
+            if self.closed:  # before the answers came (Zenoh's ZError): nothing to follow
+                return
+            raise
         newest = max(
             (r.rules for r in reports if r.rules is not None and r.node != self.node),
             key=lambda rs: rs.version,
@@ -587,7 +500,7 @@ class Link:
 
     def _report(self, _query: LinkQuery) -> LinkReport:
         return LinkReport(
-            header=Header(self.node, 0, time.time_ns()),
+            header=Header(self.node, 0, self.clock.now_ns()),
             node=self.node,
             pid=os.getpid(),
             rules_version=self.faults.version,
@@ -597,6 +510,3 @@ class Link:
             subscriptions=[s.stats for s in self._subscriptions],
         )
 
-
-def _text(payload: bytes) -> str:
-    return payload.decode("utf-8", "replace")

@@ -19,7 +19,7 @@ import pytest
 
 from helpers import minicity
 from mainframe.scenario import load_scenario
-from minicity.clock import ClockFilter, ClockSample, offset_ns
+from minicity.clock_offsets import ClockFilter, ClockSample, offset_ns
 from minicity.deployment import DeployPlan, plan_sites
 from minicity.link import Link
 from minicity.localnet import LocalNet

@@ -12,7 +12,8 @@ import time
 import msgspec
 
 from helpers import last_json, wait_output, wait_until
-from minicity.link import Link, put_burst, zenoh_config
+from minicity.link import Link, put_burst
+from minicity.zenoh_transport import zenoh_config
 from schemas import codec
 from schemas.admin import BenchSample, FaultRule, LinkQuery
 from schemas.keys import BENCH, LINK_REPORT

@@ -3,7 +3,7 @@ change reaches running processes.
 
 Overhead: the receive pipeline of one subscription driven in-process, CPU time per message
 with (a) no rule installed (the fast path every message takes) and (b) a 1 ms delay rule (the
-message goes through the delay scheduler's thread), each against the same messages decoded and
+message goes through the clock's thread), each against the same messages decoded and
 delivered directly. Side by side in one run; medians of several rounds. Rule changes: `minicity
 faults set` against a router and three subscriber processes, the time until all confirm.
 """
