@@ -26,8 +26,8 @@ from mcap.stream_reader import StreamReader
 
 from driver_station.summary import SessionData
 from driver_station.tracks import car_id
+from minicity.geometry import quaternion_yaw
 from minicity.mcaplog import McapLog
-from mocap_bridge.observation import quaternion_yaw
 from schemas import codec
 from schemas.keys import ESTOP, MANUAL, MOCAP, STATUS, Keys
 from schemas.vehicle import EStop, ManualCommand, MocapPose, VehicleStatus

@@ -33,8 +33,8 @@ from driver_station.station import StationCore
 from driver_station.tracks import Tracks
 from driver_station.view import View, ViewState
 from mainframe.roadmap import RoadMap
+from minicity.geometry import quaternion_yaw
 from minicity.link import Link
-from mocap_bridge.observation import quaternion_yaw
 from schemas import codec
 from schemas.keys import ESTOP, MANUAL, MOCAP, RUN_CONTROL, STATION_STATUS, STATUS
 from schemas.mainframe import RunControl

@@ -32,9 +32,9 @@ from mainframe.world import World
 from minicity.clock_offsets import ClockFilter
 from minicity.config import LinkConfig, add_link_args, downsampled, link_config
 from minicity.errors import LinkError
+from minicity.geometry import quaternion_yaw
 from minicity.link import Link, Publisher
 from minicity.shell import setup_logging, stop_event
-from mocap_bridge.observation import quaternion_yaw
 from schemas.keys import (
     ESTOP,
     MAINFRAME_STATUS,

@@ -23,7 +23,7 @@ from mcap.reader import make_reader
 
 from mainframe.feasibility import feasible_set
 from mainframe.scenario import Scenario
-from mocap_bridge.observation import quaternion_yaw
+from minicity.geometry import quaternion_yaw
 from schemas import codec
 from schemas.aerial import CommandResult
 from schemas.keys import (

@@ -22,6 +22,7 @@ from typing import Any
 from minicity.config import add_link_args, link_config
 from minicity.link import Link
 from minicity.shell import setup_logging, stop_event
+from minicity.stats import percentile
 from schemas.admin import BenchSample
 from schemas.keys import BENCH
 
@@ -76,14 +77,6 @@ class StreamStats:
             out["latencies_ms"] = self.latencies_ms
             out["seqs"] = self.seqs
         return out
-
-
-def percentile(sorted_values: list[float], q: float) -> float:
-    """Nearest-rank percentile of an ascending list (0.0 for an empty one)."""
-    if not sorted_values:
-        return 0.0
-    i = min(len(sorted_values) - 1, max(0, round(q * (len(sorted_values) - 1))))
-    return sorted_values[i]
 
 
 def publish(

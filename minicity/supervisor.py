@@ -31,7 +31,7 @@ def die_with_parent() -> None:
 
 def minicity_argv(*args: str) -> list[str]:
     """argv that runs a minicity subcommand with this interpreter (no PATH needed)."""
-    return [sys.executable, "-m", "minicity.cli", *args]
+    return [sys.executable, "-m", "lab.cli", *args]
 
 
 @dataclass

@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import math
 
-from mocap_bridge.observation import Observation, quaternion_yaw
+from minicity.geometry import quaternion_yaw
+from mocap_bridge.observation import Observation
 from schemas.header import Header
 from schemas.vehicle import BodyState, MocapScene
 

@@ -12,7 +12,7 @@ import pytest
 from hypothesis import settings
 
 from helpers import HYPOTHESIS_PROFILE
-from minicity.localnet import LocalNet
+from lab.localnet import LocalNet
 
 settings.register_profile("ci", derandomize=True, database=None, print_blob=True)
 settings.register_profile("explore", derandomize=False, print_blob=True)

@@ -24,7 +24,7 @@ def examples(n: int) -> int:
 def minicity(*args: str, timeout: float = 300,
              env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
     """`minicity ARGS…` run to its end in a fresh interpreter, output captured."""
-    return subprocess.run([sys.executable, "-m", "minicity.cli", *args], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "lab.cli", *args], capture_output=True,
                           text=True, timeout=timeout, env={**os.environ, **(env or {})})
 
 

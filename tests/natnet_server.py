@@ -26,7 +26,7 @@ import struct
 import sys
 import time
 
-from mocap_bridge.observation import yaw_quaternion
+from minicity.geometry import yaw_quaternion
 from mocap_bridge.truthgen import circle_pose
 
 NAT_CONNECT = 0

@@ -10,8 +10,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from lab.localnet import LocalNet
 from minicity.link import Link, Publisher
-from minicity.localnet import LocalNet
 from minicity.supervisor import Child
 from schemas.keys import MOCAP, REFERENCE, STATUS, TRUTH
 from schemas.vehicle import MocapPose, SpeedRef, TrajectoryRef, TruthPose, VehicleStatus

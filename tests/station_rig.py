@@ -13,8 +13,8 @@ from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from lab.localnet import LocalNet
 from minicity.link import Link
-from minicity.localnet import LocalNet
 from minicity.supervisor import Child
 from schemas.keys import REFERENCE, STATION_STATUS, STATUS, TRUTH
 from schemas.station import StationStatus

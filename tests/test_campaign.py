@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from helpers import minicity
-from minicity.campaign import Cell, cell_rules
+from lab.campaign import Cell, cell_rules
 
 CELL_KEYS = {"delay_ms", "loss", "burst", "links", "seeds", "summary", "stopped",
              "throughput_loss_pct", "safe", "dir"}

@@ -18,13 +18,13 @@ import msgspec
 import pytest
 
 from helpers import minicity
+from lab.deployment import DeployPlan, plan_sites
+from lab.localnet import LocalNet
+from lab.netns import NetnsLab, namespaces
+from lab.security import write_lab
 from mainframe.scenario import load_scenario
 from minicity.clock_offsets import ClockFilter, ClockSample, offset_ns
-from minicity.deployment import DeployPlan, plan_sites
 from minicity.link import Link
-from minicity.localnet import LocalNet
-from minicity.netns import NetnsLab, namespaces
-from minicity.security import write_lab
 from minicity.supervisor import Child, ProcessGroup, minicity_argv
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -216,7 +216,7 @@ def test_across_site_routers_each_role_may_publish_only_its_own(tmp_path):
 @needs_root
 def test_sigterm_mid_run_stops_every_process_and_removes_the_namespaces(tmp_path):
     before = ours()
-    deploy = subprocess.Popen([sys.executable, "-m", "minicity.cli", "deploy", str(LAB3),
+    deploy = subprocess.Popen([sys.executable, "-m", "lab.cli", "deploy", str(LAB3),
                                "--local-netns", "--out", str(tmp_path), "--runs", "1",
                                "--no-plots"], stdout=subprocess.DEVNULL,
                               stderr=subprocess.PIPE, text=True)

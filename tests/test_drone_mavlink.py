@@ -17,8 +17,8 @@ import pytest
 from pymavlink import mavutil
 
 from helpers import wait_until
+from lab.localnet import LocalNet
 from minicity.link import Link
-from minicity.localnet import LocalNet
 from schemas.keys import TRUTH
 from schemas.vehicle import TruthPose
 from vehicle_agent import drone_frames as frames

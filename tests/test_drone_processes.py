@@ -19,8 +19,8 @@ import pytest
 from pymavlink import mavutil
 
 from helpers import wait_until
+from lab.localnet import LocalNet
 from minicity.link import Link, Publisher
-from minicity.localnet import LocalNet
 from minicity.supervisor import Child
 from schemas.keys import DRONE_COMMAND, MOCAP, TRUTH
 from schemas.vehicle import MocapPose, TruthPose

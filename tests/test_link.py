@@ -99,7 +99,7 @@ def test_malformed_link_config_is_one_line_exit_2(tmp_path):
     bad = tmp_path / "link.yaml"
     bad.write_text("mode: peer\nlease_ms: soon\n")
     r = subprocess.run(
-        [sys.executable, "-m", "minicity.cli", "probe", "sub", "--link-config", str(bad)],
+        [sys.executable, "-m", "lab.cli", "probe", "sub", "--link-config", str(bad)],
         capture_output=True,
         text=True,
         timeout=30,
@@ -111,7 +111,7 @@ def test_malformed_link_config_is_one_line_exit_2(tmp_path):
     unknown = tmp_path / "unknown.yaml"
     unknown.write_text("mode: peer\nlisten_on: []\n")
     r = subprocess.run(
-        [sys.executable, "-m", "minicity.cli", "record", "x.mcap", "--link-config", str(unknown)],
+        [sys.executable, "-m", "lab.cli", "record", "x.mcap", "--link-config", str(unknown)],
         capture_output=True,
         text=True,
         timeout=30,
@@ -121,7 +121,7 @@ def test_malformed_link_config_is_one_line_exit_2(tmp_path):
 
 def test_bad_argument_is_one_line_exit_2():
     r = subprocess.run(
-        [sys.executable, "-m", "minicity.cli", "probe", "sub", "--rate", "fast"],
+        [sys.executable, "-m", "lab.cli", "probe", "sub", "--rate", "fast"],
         capture_output=True,
         text=True,
         timeout=30,

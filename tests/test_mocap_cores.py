@@ -14,6 +14,7 @@ import pytest
 
 from minicity.config import load_file
 from minicity.errors import InputError
+from minicity.geometry import quaternion_yaw, yaw_quaternion
 from mocap_bridge.bridge import BridgeCore
 from mocap_bridge.camera import (
     EmulatedCamera,
@@ -36,7 +37,7 @@ from mocap_bridge.config import (
 )
 from mocap_bridge.health import HealthMonitor
 from mocap_bridge.messages import frame_transform, mocap_pose, pose_in_frame
-from mocap_bridge.observation import Observation, quaternion_yaw, yaw_quaternion
+from mocap_bridge.observation import Observation
 from mocap_bridge.plausibility import PlausibilityCheck
 from mocap_bridge.reader import ReaderFrame, ReaderStatus, decoder, encode
 from mocap_bridge.truthgen import circle_pose
@@ -334,12 +335,12 @@ def test_origins_follow_the_source():
 def test_the_cli_reports_a_bad_config_in_one_line_exit_2(tmp_path):
     path = tmp_path / "bad.yaml"
     path.write_text("bodies: [{id: car1}, {id: car1}]\n")
-    r = subprocess.run([sys.executable, "-m", "minicity.cli", "mocap", str(path)],
+    r = subprocess.run([sys.executable, "-m", "lab.cli", "mocap", str(path)],
                        capture_output=True, text=True, timeout=30)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert str(path) in r.stderr and "bodies[1].id" in r.stderr
     path.write_text("bodies: [{id: car1}]\n")
-    r = subprocess.run([sys.executable, "-m", "minicity.cli", "mocap", str(path), "--rate", "-1"],
+    r = subprocess.run([sys.executable, "-m", "lab.cli", "mocap", str(path), "--rate", "-1"],
                        capture_output=True, text=True, timeout=30)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert "rate_hz" in r.stderr

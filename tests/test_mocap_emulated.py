@@ -14,8 +14,8 @@ from collections import defaultdict
 import pytest
 from mocap_helpers import Collector, gaps, write
 
+from minicity.geometry import quaternion_yaw
 from minicity.link import Link
-from mocap_bridge.observation import quaternion_yaw
 from mocap_bridge.truthgen import circle_pose
 from schemas import codec
 from schemas.header import Header

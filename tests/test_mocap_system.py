@@ -15,8 +15,8 @@ import pytest
 from mocap_helpers import Collector, gaps, write
 
 from helpers import wait_until
+from minicity.geometry import quaternion_yaw
 from minicity.link import Link
-from mocap_bridge.observation import quaternion_yaw
 from mocap_bridge.truthgen import circle_pose
 
 NATNET_SERVER = str(Path(__file__).with_name("natnet_server.py"))

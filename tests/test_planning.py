@@ -16,6 +16,7 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from helpers import examples
+from lab.bench.planner import scenario
 from mainframe import planning
 from mainframe.baseline_solvers import lab_plan, scipy_plan
 from mainframe.feasibility import Limits, feasible_set
@@ -31,7 +32,6 @@ from mainframe.planning import (
 )
 from mainframe.safety import Safety
 from mainframe.trajectory import Trajectory, unconstrained
-from minicity.bench.planner import scenario
 
 TESTBED = Limits(vmin=0.15, vmax=0.5, umin=-0.45, umax=0.45)
 PAPER = Safety(gamma=0.07, rho=1.0)

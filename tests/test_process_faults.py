@@ -22,7 +22,7 @@ def run(tmp_path: Path, body: str, *args: str) -> tuple[subprocess.CompletedProc
     scenario = tmp_path / "faults.yaml"
     scenario.write_text(HEAD + body)
     out = tmp_path / "out"
-    r = subprocess.run([sys.executable, "-m", "minicity.cli", "run", str(scenario), "--out",
+    r = subprocess.run([sys.executable, "-m", "lab.cli", "run", str(scenario), "--out",
                         str(out), "--no-plots", *args], capture_output=True, text=True,
                        timeout=300)
     res = json.loads((out / "results.json").read_text()) if r.returncode == 0 else {}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ast
 import re
 from pathlib import Path
 
@@ -42,3 +43,34 @@ def test_no_file_names_an_absolute_path_of_a_checkout():
             if here in line or CHECKOUT_PATH.search(line):
                 found.append(f"{path.relative_to(ROOT)}:{n}: {line.strip()}")
     assert not found, "\n".join(found)
+
+
+# --- layers: orchestration → process packages → runtime and schemas ----------------------
+PROCESS = {"mainframe", "vehicle_agent", "mocap_bridge", "driver_station"}
+LAYERS = {  # package → the first-party packages it must not import
+    "schemas": {"minicity", "lab", *PROCESS},
+    "minicity": {"lab", *PROCESS},
+    **{p: {"lab"} for p in PROCESS},
+}
+FIRST_PARTY = {"schemas", "minicity", "lab", *PROCESS}
+
+
+def _imports(path: Path) -> set[str]:
+    """The first-party packages a module imports, anywhere in it (lazy imports too)."""
+    tree = ast.parse(path.read_text(), str(path))
+    out = set()
+    for node in ast.walk(tree):
+        names = ([a.name for a in node.names] if isinstance(node, ast.Import)
+                 else [node.module or ""] if isinstance(node, ast.ImportFrom) and not node.level
+                 else [])
+        out |= {n.split(".")[0] for n in names} & FIRST_PARTY
+    return out
+
+
+def test_imports_run_one_way():
+    wrong = []
+    for package, banned in LAYERS.items():
+        for path in sorted((ROOT / package).rglob("*.py")):
+            for imported in sorted(_imports(path) & banned):
+                wrong.append(f"{path.relative_to(ROOT)} imports {imported}")
+    assert not wrong, "\n".join(wrong)

@@ -106,7 +106,7 @@ def test_a_physical_car_without_its_bus_fails_fast_with_a_clear_message(tmp_path
 
 def _runner(tmp_path: Path) -> subprocess.Popen[str]:
     return subprocess.Popen(
-        [sys.executable, "-m", "minicity.cli", "run", "merge", "--out", str(tmp_path),
+        [sys.executable, "-m", "lab.cli", "run", "merge", "--out", str(tmp_path),
          "--no-plots"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
@@ -126,7 +126,7 @@ def _wait_for_processes(runner: subprocess.Popen[str], name: str, timeout_s: flo
 def test_a_crashed_process_is_reported_and_everything_stops(tmp_path):
     runner = _runner(tmp_path)
     try:
-        _wait_for_processes(runner, "minicity.cli mainframe")
+        _wait_for_processes(runner, "lab.cli mainframe")
         time.sleep(3.0)
         agent = _wait_for_processes(runner, "agent --car 2")
         family = psutil.Process(runner.pid).children(recursive=True)
@@ -143,7 +143,7 @@ def test_a_crashed_process_is_reported_and_everything_stops(tmp_path):
 def test_ctrl_c_tears_everything_down(tmp_path):
     runner = _runner(tmp_path)
     try:
-        _wait_for_processes(runner, "minicity.cli mainframe")
+        _wait_for_processes(runner, "lab.cli mainframe")
         family = psutil.Process(runner.pid).children(recursive=True)
         os.kill(runner.pid, signal.SIGINT)
         runner.communicate(timeout=60)

@@ -70,7 +70,7 @@ def test_a_crossing_outside_every_zone_is_refused(tmp_path):
 def test_malformed_scenarios_are_one_line_with_exit_code_2(tmp_path, body, field):
     path = tmp_path / "bad.yaml"
     path.write_text(body)
-    r = subprocess.run([sys.executable, "-m", "minicity.cli", "run", str(path), "--out",
+    r = subprocess.run([sys.executable, "-m", "lab.cli", "run", str(path), "--out",
                         str(tmp_path / "out"), "--mode", "sim"], capture_output=True, text=True,
                        timeout=60)
     assert r.returncode == 2, r.stderr

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from minicity.localnet import free_port
+from lab.localnet import free_port
 from minicity.supervisor import ProcessGroup, minicity_argv
 
 NODE = str(Path(__file__).with_name("acl_node.py"))

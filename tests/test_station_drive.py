@@ -67,7 +67,7 @@ def cars(link_env, tmp_path, monkeypatch):
 
 def _report(path) -> dict:
     """`minicity session report FILE --json`, as a user runs it."""
-    out = subprocess.run([sys.executable, "-m", "minicity.cli", "session", "report", str(path),
+    out = subprocess.run([sys.executable, "-m", "lab.cli", "session", "report", str(path),
                           "--json"], capture_output=True, text=True, timeout=60,
                          env={**os.environ, "MPLBACKEND": "Agg"})
     assert out.returncode == 0, out.stderr
@@ -217,7 +217,7 @@ def test_scripted_human_follows_a_car_through_the_station(cars, tmp_path):
 def test_a_bad_mapping_file_is_one_line_naming_file_and_field(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("steer: {axis: left}\nthrottle: {axis: 1}\n")
-    out = subprocess.run([sys.executable, "-m", "minicity.cli", "drive", "--car", "1",
+    out = subprocess.run([sys.executable, "-m", "lab.cli", "drive", "--car", "1",
                           "--station", "st1", "--map", "roundabout", "--mapping", str(bad),
                           "--headless"], capture_output=True, text=True, timeout=60)
     assert out.returncode == 2

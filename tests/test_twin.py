@@ -45,7 +45,7 @@ vehicles:
                    "--map", "merge", "--path", "main", "--s", f"{stage:.6f}",
                    expected_exit=False)
     out = tmp_path / "out"
-    r = subprocess.run([sys.executable, "-m", "minicity.cli", "run", str(scenario), "--out",
+    r = subprocess.run([sys.executable, "-m", "lab.cli", "run", str(scenario), "--out",
                         str(out), "--connect", link_env.endpoint, "--prefix", link_env.prefix,
                         "--no-plots"], capture_output=True, text=True, timeout=180)
     assert r.returncode == 0, r.stderr[-3000:]

@@ -27,8 +27,8 @@ from mainframe.roadmap import RoadMap
 from minicity.config import add_link_args, link_config
 from minicity.errors import InputError
 from minicity.link import Link, Publisher
-from minicity.probe import percentile
 from minicity.shell import setup_logging, stop_event
+from minicity.stats import percentile
 from schemas.keys import ESTOP, MANUAL, MOCAP, REFERENCE, SCENE, STATUS
 from schemas.vehicle import EStop, ManualCommand, MocapPose, MocapScene, Reference, VehicleStatus
 from vehicle_agent.bus import open_car_bus

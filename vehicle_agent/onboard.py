@@ -21,7 +21,7 @@ from typing import Literal
 import can
 
 from mainframe.roadmap import Path, Projection, RoadMap
-from mocap_bridge.observation import quaternion_yaw
+from minicity.geometry import quaternion_yaw
 from schemas import canframes as cf
 from schemas.vehicle import (
     BodyState,

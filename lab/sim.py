@@ -23,10 +23,10 @@ from mainframe.messages import event_message, reference_message
 from mainframe.scenario import Scenario
 from mainframe.world import World
 from minicity.faults import FaultChannel, FaultEngine, rule_under
+from minicity.geometry import quaternion_yaw
 from minicity.mcaplog import McapLog
 from mocap_bridge.camera import EmulatedCamera, TruthState, follow_truth
 from mocap_bridge.config import Emulation, Noise
-from mocap_bridge.observation import quaternion_yaw
 from mocap_bridge.scene import SceneBuilder
 from schemas import codec
 from schemas.header import Header

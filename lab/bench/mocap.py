@@ -28,11 +28,11 @@ from collections import defaultdict
 
 import psutil
 
-from minicity.bench import emit
+from lab.bench import emit
+from lab.localnet import LocalNet
 from minicity.errors import InputError
 from minicity.link import Link
-from minicity.localnet import LocalNet
-from minicity.probe import percentile
+from minicity.stats import percentile
 from schemas import codec
 from schemas.keys import MOCAP
 from schemas.vehicle import MocapPose

@@ -24,20 +24,20 @@ from typing import Any
 
 import msgspec
 
+from lab.deployment import Site, site_of
+from lab.localnet import LocalNet
+from lab.process_faults import ProcessFaultSchedule
+from lab.security import private_lab, write_lab
+from lab.sim import EPOCH_NS, Sim
 from mainframe.plots import plot_all
 from mainframe.results import compute, read_log
 from mainframe.scenario import Scenario, load_scenario
 from mainframe.world import World
-from minicity.deployment import Site, site_of
 from minicity.errors import InputError, MinicityError
 from minicity.faults import rule_under
 from minicity.link import Link
-from minicity.localnet import LocalNet
 from minicity.mcaplog import McapLog
-from minicity.process_faults import ProcessFaultSchedule
-from minicity.security import private_lab, write_lab
 from minicity.shell import setup_logging
-from minicity.sim import EPOCH_NS, Sim
 from minicity.supervisor import Child, ProcessGroup
 from schemas.admin import FaultRuleSet
 from schemas.keys import ESTOP, FAULT_RULES, MAINFRAME_STATUS, RUN_CONTROL, Keys

@@ -16,9 +16,9 @@ from pathlib import Path
 import psutil
 from mcap.reader import make_reader
 
-from minicity.bench import emit
+from lab.bench import emit
+from lab.localnet import LocalNet
 from minicity.link import Link
-from minicity.localnet import LocalNet
 
 
 def configure(parser: argparse.ArgumentParser) -> None:

@@ -18,10 +18,10 @@ from pathlib import Path
 
 import psutil
 
-from minicity.bench import cpu_seconds, emit
+from lab.bench import cpu_seconds, emit
+from lab.localnet import LocalNet
 from minicity.link import Link
-from minicity.localnet import LocalNet
-from minicity.probe import percentile
+from minicity.stats import percentile
 from schemas.keys import REFERENCE
 from schemas.vehicle import SpeedRef
 

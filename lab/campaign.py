@@ -20,14 +20,14 @@ from typing import Any
 
 import msgspec
 
+from lab.runner import RunFailedError, experiment
+from lab.security import private_lab
 from mainframe.scenario import Scenario, load_scenario
 from minicity.errors import InputError
-from minicity.runner import RunFailedError, experiment
-from minicity.security import private_lab
 from minicity.shell import setup_logging
 from schemas.admin import FaultRule, GilbertElliott
 
-log = logging.getLogger("minicity.campaign")
+log = logging.getLogger("lab.campaign")
 
 # The links a campaign can disturb, as key expressions under the prefix. The stack has no
 # car-to-car (V2V) traffic: cars talk to the mainframe only, so V2V is not a link here.
@@ -143,7 +143,7 @@ def run(args: argparse.Namespace) -> int:
     (out / "campaign.json").write_text(json.dumps(report, indent=2))
     text = table(report)
     (out / "campaign.md").write_text(text + "\n")
-    from minicity.campaign_plots import heat_maps  # matplotlib only when writing
+    from lab.campaign_plots import heat_maps  # matplotlib only when writing
 
     figures = heat_maps(report, out)
     print(text)

@@ -14,8 +14,8 @@ from typing import Literal
 
 import msgspec
 
+from lab.deployment import Site, site_of
 from minicity.config import LinkConfig, link_env, load_file
-from minicity.deployment import Site, site_of
 from minicity.errors import LinkError
 from minicity.link import Link
 from minicity.supervisor import Child, ProcessGroup, minicity_argv
@@ -45,7 +45,7 @@ class LocalNet:
                  endpoint: str | None = None,
                  credentials: dict[str, Path] | None = None,
                  sites: list[Site] | None = None) -> None:
-        """`credentials` (user → link config file, from `minicity.security.write_lab` for
+        """`credentials` (user → link config file, from `lab.security.write_lab` for
         `endpoint`): the router runs with its access control, and every process started
         with `env_for` authenticates as itself."""
         self.joined = join is not None

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import argparse
 
-from minicity.bench import emit
-from minicity.localnet import LocalNet
+from lab.bench import emit
+from lab.localnet import LocalNet
 
 
 def _measure(net: LocalNet, name: str, count: int, rate: float, size: int,

@@ -19,7 +19,7 @@ from collections.abc import Sequence
 
 from minicity.errors import InputError, MinicityError
 
-log = logging.getLogger("minicity.netns")
+log = logging.getLogger("lab.netns")
 _OURS = re.compile(r"^mc(?P<pid>\d+)-")
 
 

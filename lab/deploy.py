@@ -1,10 +1,10 @@
 """`minicity deploy PLAN --print | --local-netns --out DIR`: a run spread over a lab's hosts.
 
-`--print` prints, per host of the plan (minicity/deployment.py), the exact commands that start
+`--print` prints, per host of the plan (lab/deployment.py), the exact commands that start
 its processes for a run: the site's router first (the first host's is the lab's core), then
 each process as a client of its own site's router, with its credentials where the host has
 them. `--local-netns` really runs the plan on this machine: every host a network namespace on
-a private bridge (minicity/netns.py, root only), a Python Zenoh router per site, the runner on
+a private bridge (lab/netns.py, root only), a Python Zenoh router per site, the runner on
 its host starting every process on its own; the namespaces are removed at the end, also on
 error or Ctrl-C. DIR gets what `minicity run` writes, plus `deploy.json` (the hosts, their
 namespaces and routes).
@@ -22,9 +22,7 @@ from pathlib import Path
 
 import msgspec
 
-from mainframe.scenario import Scenario
-from mainframe.world import World
-from minicity.deployment import (
+from lab.deployment import (
     DeployPlan,
     check_placed,
     load_plan,
@@ -32,9 +30,11 @@ from minicity.deployment import (
     router_endpoint,
     site_of,
 )
+from lab.netns import NetnsLab, check_usable, ip
+from lab.runner import Proc, mocap_config, recorder_process, run_processes
+from mainframe.scenario import Scenario
+from mainframe.world import World
 from minicity.errors import InputError
-from minicity.netns import NetnsLab, check_usable, ip
-from minicity.runner import Proc, mocap_config, recorder_process, run_processes
 from minicity.shell import setup_logging
 from minicity.supervisor import die_with_parent, minicity_argv
 

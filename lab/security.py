@@ -21,9 +21,9 @@ from pathlib import Path
 import msgspec
 import yaml
 
+from lab.deployment import Site, load_plan, plan_sites, site_of
 from mainframe.scenario import Scenario, load_scenario
 from minicity.config import DEFAULT_ROUTER, LinkConfig
-from minicity.deployment import Site, load_plan, plan_sites, site_of
 from minicity.errors import InputError
 from schemas.access import Principal, access_control
 from schemas.keys import Keys
@@ -95,7 +95,7 @@ def write_lab(scenario: Scenario, out: Path, endpoint: str, prefix: str,
 
 def private_lab(scenario: Scenario, out: Path, prefix: str) -> tuple[str, dict[str, Path]]:
     """A lab on a private loopback router: (its endpoint, user → link config)."""
-    from minicity.localnet import free_port
+    from lab.localnet import free_port
 
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     return endpoint, write_lab(scenario, out, endpoint, prefix)

@@ -17,8 +17,8 @@ from pathlib import Path
 
 from mcap.reader import make_reader
 
+from lab.localnet import LocalNet
 from minicity.link import Link
-from minicity.localnet import LocalNet
 from minicity.shell import setup_logging
 
 

@@ -29,9 +29,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-from minicity.bench import emit
+from lab.bench import emit
 from minicity.errors import InputError
-from minicity.probe import percentile
+from minicity.stats import percentile
 
 RATES_HZ = (50, 100, 200, 400)
 _COMPANION_HZ = 2000.0
@@ -78,7 +78,7 @@ def _read(path: str) -> str:
 def _child(kind: str, *argv: float) -> Any:
     """Run one measurement in a fresh interpreter; its one line of JSON."""
     out = subprocess.run(
-        [sys.executable, "-c", "from minicity.bench.host import child; child()", kind,
+        [sys.executable, "-c", "from lab.bench.host import child; child()", kind,
          *map(str, argv)],
         capture_output=True, text=True, check=True, timeout=120,
     )

@@ -16,17 +16,17 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:  # `minicity` builds its parser from this module: keep it light
     import psutil
 
-# name → (module, one-line help); `minicity.cli` nests these under `minicity bench`.
+# name → (module, one-line help); `lab.cli` nests these under `minicity bench`.
 COMMANDS: dict[str, tuple[str, str]] = {
-    "link": ("minicity.bench.link", "one-way latency between two processes"),
-    "record": ("minicity.bench.record", "recorder throughput and completeness"),
-    "faults": ("minicity.bench.faults", "per-message overhead of the fault layer"),
-    "planner": ("minicity.bench.planner", "planner compute time against scipy and lab search"),
-    "e2e": ("minicity.bench.e2e", "pose capture to motor command, N cars as processes"),
-    "mocap": ("minicity.bench.mocap", "mocap bridge latency, rate and CPU with 60 bodies"),
-    "aerial": ("minicity.bench.aerial", "Zenoh command → MAVLink setpoint latency, N drones"),
-    "fleet": ("minicity.bench.fleet", "50 cars + 10 drones in real time: deadlines, mocap, log"),
-    "host": ("minicity.bench.host", "what this machine charges for waking a process"),
+    "link": ("lab.bench.link", "one-way latency between two processes"),
+    "record": ("lab.bench.record", "recorder throughput and completeness"),
+    "faults": ("lab.bench.faults", "per-message overhead of the fault layer"),
+    "planner": ("lab.bench.planner", "planner compute time against scipy and lab search"),
+    "e2e": ("lab.bench.e2e", "pose capture to motor command, N cars as processes"),
+    "mocap": ("lab.bench.mocap", "mocap bridge latency, rate and CPU with 60 bodies"),
+    "aerial": ("lab.bench.aerial", "Zenoh command → MAVLink setpoint latency, N drones"),
+    "fleet": ("lab.bench.fleet", "50 cars + 10 drones in real time: deadlines, mocap, log"),
+    "host": ("lab.bench.host", "what this machine charges for waking a process"),
 }
 
 

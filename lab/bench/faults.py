@@ -16,10 +16,10 @@ import statistics
 import threading
 import time
 
-from minicity.bench import emit
+from lab.bench import emit
+from lab.localnet import LocalNet
 from minicity.config import LinkConfig
 from minicity.link import Link, Subscription
-from minicity.localnet import LocalNet
 from schemas import codec
 from schemas.admin import BenchSample, FaultRule, FaultRuleSet
 from schemas.header import Header

@@ -39,6 +39,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+from lab.bench import emit
 from mainframe.baseline_solvers import exact_slacks, lab_plan, scipy_plan
 from mainframe.feasibility import Limits, feasible_set
 from mainframe.planning import (
@@ -53,7 +54,6 @@ from mainframe.planning import (
 )
 from mainframe.safety import Safety
 from mainframe.trajectory import Trajectory, unconstrained
-from minicity.bench import emit
 
 COUNTS = (0, 3, 10, 30)  # constraining vehicles per request
 LIMITS = Limits(vmin=0.15, vmax=0.5, umin=-0.45, umax=0.45)  # ALGORITHM.md §7

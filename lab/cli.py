@@ -17,21 +17,21 @@ from minicity.errors import InputError
 
 # name → (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
-    "demo": ("minicity.demo", "run a short live demo: router, publishers, recorder, replay check"),
+    "demo": ("lab.demo", "run a short live demo: router, publishers, recorder, replay check"),
     "router": ("minicity.router", "run a Zenoh router for multi-machine labs"),
     "record": ("minicity.recorder", "record every key under the prefix to MCAP"),
     "replay": ("minicity.replay", "republish an MCAP recording with its original timing"),
     "faults": ("minicity.faults_cli", "set, clear and show fault-injection rules at runtime"),
     "alive": ("minicity.alive_cli", "list the processes alive on the link"),
     "probe": ("minicity.probe", "send or receive test traffic and report link quality"),
-    "bench": ("minicity.bench", "benchmarks that print JSON"),
+    "bench": ("lab.bench", "benchmarks that print JSON"),
     "emulator": ("vehicle_agent.emulator_cli", "one virtual car's hardware: motor, servo, body"),
     "agent": ("vehicle_agent.agent_cli", "a car's onboard agent: tracking, watchdogs, CAN"),
     "mainframe": ("mainframe.mainframe_cli", "the mainframe: CAV threads, coordinators, safety"),
-    "run": ("minicity.runner", "run a scenario end to end (hil: every part a process; sim)"),
-    "campaign": ("minicity.campaign", "a fault campaign: a scenario over a delay × loss grid"),
-    "secure": ("minicity.security", "credentials and access control for a lab's processes"),
-    "deploy": ("minicity.deploy", "a run over several hosts: their commands, or run in netns"),
+    "run": ("lab.runner", "run a scenario end to end (hil: every part a process; sim)"),
+    "campaign": ("lab.campaign", "a fault campaign: a scenario over a delay × loss grid"),
+    "secure": ("lab.security", "credentials and access control for a lab's processes"),
+    "deploy": ("lab.deploy", "a run over several hosts: their commands, or run in netns"),
     "plan": ("mainframe.plan_cli", "plan minimal exit times for requests in a JSONL file"),
     "map": ("mainframe.map_cli", "inspect and draw road maps"),
     "mocap": ("mocap_bridge.cli", "motion-capture bridge: emulated, real (motioncapture) or mixed"),
@@ -59,7 +59,7 @@ def add_commands(
 ) -> None:
     """Add one subparser per table entry; import and configure only the one argv names.
 
-    A module with its own `COMMANDS` table (e.g. `minicity.bench`) nests another level; its
+    A module with its own `COMMANDS` table (e.g. `lab.bench`) nests another level; its
     `configure_each(parser)`, if any, adds the options every command of that table shares.
     """
     sub = parser.add_subparsers(dest=dest, metavar=dest.upper(), parser_class=OneLineParser)

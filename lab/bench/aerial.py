@@ -27,10 +27,10 @@ from pathlib import Path
 
 import psutil
 
-from minicity.bench import cpu_seconds, emit
+from lab.bench import cpu_seconds, emit
+from lab.localnet import LocalNet
 from minicity.link import Link
-from minicity.localnet import LocalNet
-from minicity.probe import percentile
+from minicity.stats import percentile
 from minicity.supervisor import Child
 from schemas.aerial import DroneStatus
 from vehicle_agent.aerial_client import CommandHandle, DroneClient

@@ -31,10 +31,10 @@ import msgspec
 import psutil
 from mcap.reader import make_reader
 
+from lab.bench import emit
+from lab.runner import RunFailedError, experiment
 from mainframe.scenario import load_scenario
-from minicity.bench import emit
-from minicity.probe import percentile
-from minicity.runner import RunFailedError, experiment
+from minicity.stats import percentile
 from schemas.header import Header
 
 CARS_PER_MERGE = 6
@@ -107,7 +107,7 @@ class Usage(threading.Thread):
         """`agent`, `emulator`, `router`, … : the minicity subcommand a process runs."""
         if p.pid not in self._kinds:
             argv = p.cmdline()
-            i = argv.index("minicity.cli") if "minicity.cli" in argv else -1
+            i = argv.index("lab.cli") if "lab.cli" in argv else -1
             self._kinds[p.pid] = argv[i + 1] if 0 <= i < len(argv) - 1 else "other"
         return self._kinds[p.pid]
 

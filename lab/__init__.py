@@ -1,0 +1,2 @@
+"""Orchestration: the `minicity` command, runs, campaigns, deployments and benchmarks — above
+the process packages, which stand on the runtime (`minicity`) and the schemas."""
