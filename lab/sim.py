@@ -18,7 +18,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
-from mainframe.cav import NS, STEP_PERIOD_NS, Event
+from mainframe.cav import NS, STEP_GAP_NS, Event
 from mainframe.messages import event_message, reference_message
 from mainframe.scenario import Scenario
 from mainframe.world import World
@@ -34,12 +34,13 @@ from schemas.keys import MOCAP, REFERENCE, RUN_CONTROL, SCENE, TRUTH, ZONE_EVENT
 from schemas.mainframe import RunControl
 from schemas.vehicle import MocapPose, MocapScene, Reference, TruthPose
 from vehicle_agent.body import Body
-from vehicle_agent.hardware import VirtualCar
+from vehicle_agent.hardware import TRUTH_HZ, VirtualCar
 from vehicle_agent.onboard import AgentCore, command_frames, take_frame
+from vehicle_agent.step_rule import CONTROL_HZ, StepRule
 
 PHYSICS_DT_NS = 5_000_000  # 200 Hz
-CONTROL_PERIOD_NS = 20_000_000  # the agents' 50 Hz
-TRUTH_PERIOD_NS = 10_000_000  # 100 Hz, as the emulators publish it
+CONTROL_RULE = StepRule(round(NS / CONTROL_HZ))  # the agents' own
+TRUTH_PERIOD_NS = round(NS / TRUTH_HZ)  # as the emulators publish it
 BASELINE_PERIOD_NS = 50_000_000
 SCENE_PERIOD_NS = 50_000_000  # the bridge's 20 Hz scene
 EPOCH_NS = 1_800_000_000 * NS  # the virtual clock's t = 0 (a fixed date: runs repeat exactly)
@@ -136,7 +137,7 @@ class Sim:
                 _, _, fn, args = heapq.heappop(self._due)
                 fn(now, *args)
             for car in self.cars.values():  # the agents' deadline steps (no pose)
-                if now - car.last_control_ns >= CONTROL_PERIOD_NS * 3 // 2:
+                if now >= CONTROL_RULE.deadline(car.last_control_ns, self.t0):
                     self._control(car, now)
             self._log_events(now)
             if done_at is None and self.world.done():
@@ -162,13 +163,13 @@ class Sim:
 
     def _agent_pose(self, now: int, car: SimCar, msg: MocapPose) -> None:
         car.agent.on_pose(msg)
-        if now - car.last_control_ns >= CONTROL_PERIOD_NS * 3 // 4:
+        if CONTROL_RULE.on_pose(now, car.last_control_ns):
             self._control(car, now)
 
     def _mainframe_pose(self, now: int, car: SimCar, msg: MocapPose) -> None:
         cav = self.world.cavs[car.id]
         cav.on_pose(msg.x, msg.y, quaternion_yaw(msg.qx, msg.qy, msg.qz, msg.qw), msg.capture_ns)
-        if now - car.last_cav_ns < STEP_PERIOD_NS * 3 // 4:
+        if now - car.last_cav_ns < STEP_GAP_NS:
             return  # as the mainframe's CAV thread: at most one step per period
         car.last_cav_ns = now
         ref = cav.step(now, self._others)

@@ -41,6 +41,7 @@ from mainframe.roadmap import Path, RoadMap
 
 NS = 1_000_000_000
 STEP_PERIOD_NS = 20_000_000  # a CAV steps at most this often (50 Hz, as the agents control)
+STEP_GAP_NS = STEP_PERIOD_NS * 3 // 4  # the least time between two steps: one per period
 Mode = Literal["staged", "release", "cruise", "zone", "baseline", "fallback", "yield", "parked",
                "human", "failed"]
 PLAN_DEVIATION_M = 0.15  # [m] a car this far behind or ahead of its zone plan has lost it

@@ -22,7 +22,7 @@ import time
 from collections import Counter
 from collections.abc import Callable
 
-from mainframe.cav import NS, STEP_PERIOD_NS, CavCore, Event
+from mainframe.cav import NS, STEP_GAP_NS, STEP_PERIOD_NS, CavCore, Event
 from mainframe.coordinator import PlanAnswer, PlanQuery
 from mainframe.delivery import DroneModel, rendezvous
 from mainframe.messages import answer_message, event_message, reference_message
@@ -205,7 +205,7 @@ class Mainframe:
         last_pose = 0
         last_step = 0
         while not stop.is_set() and not self.stop_run.is_set():
-            early = last_step + STEP_PERIOD_NS * 3 // 4 - time.time_ns()
+            early = last_step + STEP_GAP_NS - time.time_ns()
             if early > 0:  # at most one step per period: the poses meanwhile are superseded
                 stop.wait(early / NS)
             try:

@@ -1,29 +1,31 @@
 """`minicity agent --car 7 --map MAP`: the car's onboard software as its own process.
 
-The shell around `onboard.AgentCore`: Zenoh brings the car's mocap pose, its reference, manual
-commands and e-stop; the CAN bus brings the motor controller's status. The control step runs
-once per control period (50 Hz by default), triggered by a fresh pose and run in the thread
-that delivers it, so that a pose turns into a motor command within about a millisecond, or by
-the loop when no pose came for 1.5 periods (the watchdogs still act). An e-stop brakes at once,
-outside the loop. Status goes out at 10 Hz; at exit the agent prints its timing as JSON.
+The shell around `onboard.AgentCore`: the link brings the car's mocap pose, its reference,
+manual commands and e-stop; the CAN bus brings the motor controller's status. The control step
+runs once per control period (50 Hz by default) under `step_rule.StepRule`: triggered by a
+fresh pose and run in the call that delivers it, so that a pose turns into a motor command
+within about a millisecond, or by the clock when no pose came for 1.5 periods (the watchdogs
+still act). An e-stop brakes at once, outside the period. Status goes out at 10 Hz; at exit the
+agent prints its timing as JSON. The shell reads no time and sleeps nowhere: its clock is
+handed in (the link's by default).
 """
 
 from __future__ import annotations
 
 import argparse
-import functools
 import json
 import logging
 import statistics
 import threading
-import time
 from collections import deque
+from collections.abc import Callable
 from contextlib import ExitStack
 
 import can
 
 from mainframe.mapfile import load_map
 from mainframe.roadmap import RoadMap
+from minicity.clock import Clock, Timer
 from minicity.config import add_link_args, link_config
 from minicity.errors import InputError
 from minicity.link import Link, Publisher
@@ -32,7 +34,7 @@ from minicity.stats import percentile
 from schemas.keys import ESTOP, MANUAL, MOCAP, REFERENCE, SCENE, STATUS
 from schemas.vehicle import EStop, ManualCommand, MocapPose, MocapScene, Reference, VehicleStatus
 from vehicle_agent.bus import open_car_bus
-from vehicle_agent.fleet import car_ids, run_each
+from vehicle_agent.fleet import car_ids
 from vehicle_agent.onboard import (
     AgentCore,
     AgentParams,
@@ -40,6 +42,7 @@ from vehicle_agent.onboard import (
     command_frames,
     take_frame,
 )
+from vehicle_agent.step_rule import CONTROL_HZ, StepRule
 
 log = logging.getLogger("minicity.agent")
 STATUS_PERIOD_NS = 100_000_000  # 10 Hz
@@ -50,7 +53,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="car id (e.g. 7); a fleet benchmark hosts several: 1,2,3")
     parser.add_argument("--map", required=True, help="map name or file")
     parser.add_argument("--body", help="mocap body name (default car<id>)")
-    parser.add_argument("--rate", type=float, default=50.0, help="control rate [Hz], 50–100")
+    parser.add_argument("--rate", type=float, default=CONTROL_HZ,
+                        help="control rate [Hz], 50–100")
     parser.add_argument("--vesc-id", type=int, default=1)
     parser.add_argument("--station", help="the driver station allowed to drive this car")
     parser.add_argument("--can-interface", help="python-can interface (default: emulated bus)")
@@ -59,15 +63,17 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 class AgentShell:
-    """Wires the core to Zenoh and CAN; owns the control loop's timing."""
+    """Wires the core to the link and CAN; owns the control period's timing."""
 
     def __init__(self, core: AgentCore, link: Link, bus: can.BusABC, vesc_id: int,
-                 rate_hz: float) -> None:
+                 rate_hz: float, clock: Clock | None = None) -> None:
         self.core = core
         self.link = link
         self.bus = bus
         self.vesc_id = vesc_id
+        self.clock = clock or link.clock
         self.period_ns = int(1e9 / rate_hz)
+        self.rule = StepRule(self.period_ns)
         self.lock = threading.Lock()  # the core's state
         self._step_lock = threading.Lock()  # one step at a time, from either thread
         self.status: Publisher[VehicleStatus] = link.publisher(STATUS, car=core.car_id)
@@ -80,8 +86,11 @@ class AgentShell:
         self.e2e_ms: deque[float] = deque(maxlen=200_000)
         self._pose_consumed_ns = 0
         self._last_step_ns = 0
-        self._start_ns = time.time_ns()
-        self._running = False  # poses step the car only while the loop runs
+        self._start_ns = self.clock.now_ns()
+        self._running = False  # poses step the car only between start and stop
+        self._deadline_timer: Timer | None = None
+        self.failure: Exception | None = None  # a step that raised: the shell steps no more
+        self.on_failure: Callable[[Exception], None] = lambda _exc: None
         self._servo_counter = 0
         self._next_status_ns = 0
 
@@ -89,8 +98,8 @@ class AgentShell:
     def on_pose(self, pose: MocapPose) -> None:
         with self.lock:
             self.core.on_pose(pose)
-        if self._running and time.time_ns() - self._last_step_ns >= self.period_ns * 3 // 4:
-            self._step_if_due()  # here, in Zenoh's thread: waking the loop's costs a hand-off
+        if self._running and self.rule.on_pose(self.clock.now_ns(), self._last_step_ns):
+            self._step_if_due()  # here, in Zenoh's thread: waking the clock's costs a hand-off
 
     def on_reference(self, ref: Reference) -> None:
         with self.lock:
@@ -98,7 +107,7 @@ class AgentShell:
 
     def on_manual(self, cmd: ManualCommand) -> None:
         with self.lock:
-            if not self.core.on_manual(cmd, time.time_ns()):
+            if not self.core.on_manual(cmd, self.clock.now_ns()):
                 self.link.ratelog.warning("manual", "refused manual command from station %s",
                                           cmd.station)
 
@@ -114,13 +123,13 @@ class AgentShell:
         with self.lock:
             self.core.on_estop(msg.engaged, msg.reason, msg.header.stamp_ns)
             if msg.engaged:  # brake now, not at the next control period
-                self._send(self.core.step(time.time_ns()))
+                self._send(self.core.step(self.clock.now_ns()))
 
     # CAN (python-can's notifier thread)
     def on_frame(self, msg: can.Message) -> None:
         self.can_rx += 1
         with self.lock:
-            if not take_frame(self.core, msg, self.vesc_id, time.time_ns()):
+            if not take_frame(self.core, msg, self.vesc_id, self.clock.now_ns()):
                 self.bad_frames += 1
 
     def on_can_error(self, exc: Exception) -> None:
@@ -137,46 +146,57 @@ class AgentShell:
         except can.CanError as exc:
             self.on_can_error(exc)
 
-    def run(self, stop: threading.Event) -> None:
-        """Step on a fresh pose once at least 3/4 of a period has passed since the last step
-        (at 100 Hz mocap and 50 Hz control: every other pose), or after 1.5 periods without
-        one. A pose's step runs in the thread that delivers it; this loop runs the steps of
-        the deadline. A step is on time if it comes at most 1.25 periods after the one before."""
-        self._start_ns = time.time_ns()
+    def start(self) -> None:
+        """Poses step the car from now on, and the clock steps it at each deadline."""
+        self._start_ns = self.clock.now_ns()
         self._running = True
+        self._arm()
+
+    def stop(self) -> None:
+        self._running = False
+        if self._deadline_timer is not None:
+            self._deadline_timer.cancel()
+
+    def _arm(self) -> None:
+        self._deadline_timer = self.clock.call_at(self._deadline_ns(), self._on_deadline)
+
+    def _on_deadline(self) -> None:
+        """The clock's call at the deadline: a pose may have stepped meanwhile and moved it."""
+        if not self._running:
+            return
         try:
-            while not stop.is_set():
-                delay = self._deadline_ns() - time.time_ns()
-                if delay > 0:
-                    stop.wait(delay / 1e9)  # then look again: a pose may have stepped meanwhile
-                    continue
+            if self.clock.now_ns() >= self._deadline_ns():
                 self._step_if_due()
-        finally:
+        except Exception as exc:  # a bug: the process ends on it, and the run stops safely
+            log.exception("agent %s: step failed", self.core.car_id)
+            self.failure = exc
             self._running = False
+            self.on_failure(exc)
+            return
+        self._arm()
 
     def _deadline_ns(self) -> int:
-        last = self._last_step_ns
-        return last + self.period_ns * 3 // 2 if last else self._start_ns + self.period_ns
+        return self.rule.deadline(self._last_step_ns, self._start_ns)
 
     def _step_if_due(self) -> None:
-        period = self.period_ns
+        rule = self.rule
         with self._step_lock:
-            now = time.time_ns()
+            now = self.clock.now_ns()
             last = self._last_step_ns
             with self.lock:
                 pose = self.core.pose
                 fresh = pose is not None and pose.capture_ns > self._pose_consumed_ns
-                if not ((fresh and now - last >= period * 3 // 4) or now >= self._deadline_ns()):
+                if not ((fresh and rule.on_pose(now, last)) or now >= self._deadline_ns()):
                     return
                 cmd = self.core.step(now)
                 if fresh and pose is not None:
                     self._pose_consumed_ns = pose.capture_ns
             self._send(cmd)
-            sent = time.time_ns()
+            sent = self.clock.now_ns()
             if fresh and pose is not None:
                 self.e2e_ms.append((sent - pose.capture_ns) / 1e6)
             self.steps += 1
-            if not last or now - last <= period * 5 // 4:
+            if rule.on_time(now, last):
                 self.on_time += 1
             self._last_step_ns = now
             if sent >= self._next_status_ns:
@@ -220,9 +240,17 @@ def run(args: argparse.Namespace) -> int:
     stop = stop_event()
     with ExitStack() as stack:
         shells = [_start(stack, road, car, args) for car in cars]
-        run_each([functools.partial(s.run, stop) for s in shells], stop)
+        for s in shells:
+            s.on_failure = lambda _exc: stop.set()
+            s.start()
+        stop.wait()
+        for s in shells:
+            s.stop()
         for s in shells:
             print(json.dumps({"agent": s.core.car_id, **s.summary()}), flush=True)
+    failed = next((s.failure for s in shells if s.failure is not None), None)
+    if failed is not None:
+        raise failed
     return 0
 
 

@@ -30,7 +30,7 @@ from schemas.vehicle import TruthPose
 from vehicle_agent.body import Body, BodyParams
 from vehicle_agent.bus import open_car_bus
 from vehicle_agent.fleet import car_ids, run_each
-from vehicle_agent.hardware import HardwareParams, VirtualCar
+from vehicle_agent.hardware import TRUTH_HZ, HardwareParams, VirtualCar
 from vehicle_agent.motor import Motor
 
 log = logging.getLogger("minicity.emulator")
@@ -48,7 +48,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--yaw", type=float, default=0.0, help="start heading [deg]")
     parser.add_argument("--vesc-id", type=int, default=1)
     parser.add_argument("--physics-hz", type=float, default=200.0, help="integration rate")
-    parser.add_argument("--truth-hz", type=float, default=50.0,
+    parser.add_argument("--truth-hz", type=float, default=TRUTH_HZ,
                         help="ground-truth rate; the process wakes this often (the mocap "
                         "emulator carries truth forward to each exposure: docs/mocap.md)")
     parser.add_argument("--status-hz", type=float, default=50.0, help="VESC STATUS rate")

@@ -19,6 +19,7 @@ from vehicle_agent.motor import Motor
 from vehicle_agent.servo import Servo
 
 HW_TYPE_VESC = 0  # PONG hardware type: a VESC
+TRUTH_HZ = 50.0  # how often an emulated car's ground truth goes out (`minicity emulator`)
 
 
 @dataclass(frozen=True, slots=True)
