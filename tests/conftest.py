@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import os
+import socket
+import subprocess
 import time
 from collections.abc import Iterator
 from pathlib import Path
 
 import psutil
 import pytest
+import zenoh
 from hypothesis import settings
 
 from helpers import HYPOTHESIS_PROFILE
@@ -44,3 +47,20 @@ def no_leaked_processes() -> Iterator[None]:
             except psutil.NoSuchProcess:
                 pass
         pytest.fail(f"test leaked processes: {names}")
+
+
+@pytest.fixture(autouse=True)
+def tiers(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The fast tier runs in this process alone: a test not marked `hil` that opens a Zenoh
+    session, starts a process or opens a socket fails, naming the marker it needs."""
+    if request.node.get_closest_marker("hil") is not None:
+        return
+
+    def refuse(what: str) -> object:
+        def refused(*_args: object, **_kwargs: object) -> None:
+            pytest.fail(f"{what} in a fast-tier test: mark it @pytest.mark.hil", pytrace=False)
+        return refused
+
+    monkeypatch.setattr(zenoh, "open", refuse("a Zenoh session"))
+    monkeypatch.setattr(subprocess, "Popen", refuse("a child process"))
+    monkeypatch.setattr(socket.socket, "__init__", refuse("a socket"))

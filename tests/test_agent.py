@@ -19,6 +19,8 @@ from schemas import canframes as cf
 from schemas.keys import ESTOP, MANUAL, MOCAP, REFERENCE
 from schemas.vehicle import EStop, ManualCommand
 
+pytestmark = pytest.mark.hil  # real processes, Zenoh sessions or sockets
+
 ROAD = load_map(TRACK)
 
 

@@ -14,6 +14,8 @@ import pytest
 
 from helpers import minicity
 
+pytestmark = pytest.mark.hil  # real processes, Zenoh sessions or sockets
+
 DBC_OK = Path(__file__).resolve().parent.parent / "schemas" / "vesc.dbc"
 
 

@@ -9,6 +9,8 @@ import pytest
 
 from helpers import minicity
 
+pytestmark = pytest.mark.hil  # real processes, Zenoh sessions or sockets
+
 
 def test_host_reports_wake_up_costs_and_round_trips():
     r = minicity("bench", "host", "--seconds", "0.2", "--round-trips", "300", "--json")

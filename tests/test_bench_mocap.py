@@ -10,6 +10,8 @@ import pytest
 
 from helpers import minicity
 
+pytestmark = pytest.mark.hil  # real processes, Zenoh sessions or sockets
+
 
 @pytest.mark.parametrize("via_router", [False, True])
 def test_a_small_run_reports_every_key(via_router):

@@ -27,6 +27,7 @@ def test_burst_cells_keep_the_mean_loss_and_the_burst_length():
                                                                          "scene/*"}
 
 
+@pytest.mark.hil
 def test_sim_campaign_over_delay_and_loss_is_safe_and_reports_every_cell(tmp_path):
     out = tmp_path / "camp"
     r = minicity("campaign", "roundabout", "--mode", "sim", "--delay-ms", "0,50,150",
@@ -54,6 +55,7 @@ def test_sim_campaign_over_delay_and_loss_is_safe_and_reports_every_cell(tmp_pat
     assert table.count("\n| ") == 7 and "throughput loss %" in table
 
 
+@pytest.mark.hil
 def test_hil_campaign_cell_with_v2i_delay_and_burst_loss(tmp_path):
     """Real processes: 150 ms and 20 % loss in bursts of 3 on references and status."""
     scenario = tmp_path / "three.yaml"
@@ -82,6 +84,7 @@ def test_hil_campaign_cell_with_v2i_delay_and_burst_loss(tmp_path):
     (["--links", "v2v"], "--links: unknown link 'v2v'"),
     (["--burst", "0.5"], "--burst: 0.5 is outside"),
 ])
+@pytest.mark.hil
 def test_bad_grids_are_one_line_and_exit_2(tmp_path: Path, args, needle):
     r = minicity("campaign", "roundabout", "--out", str(tmp_path), *args, timeout=60)
     assert r.returncode == 2

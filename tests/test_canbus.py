@@ -38,6 +38,7 @@ bus.shutdown()
 """
 
 
+@pytest.mark.hil
 def test_frames_cross_processes_and_channels_are_isolated(channel):
     rx = can.Bus(interface="minicity", channel=channel)
     other = can.Bus(interface="minicity", channel=channel + "x")
@@ -60,6 +61,7 @@ def test_frames_cross_processes_and_channels_are_isolated(channel):
         other.shutdown()
 
 
+@pytest.mark.hil
 def test_python_can_logger_works_on_the_bus(channel, tmp_path):
     log_file = tmp_path / "frames.log"
     env = {**os.environ}
@@ -82,6 +84,7 @@ def test_python_can_logger_works_on_the_bus(channel, tmp_path):
     assert text.count("00000117") == 20, text[:500]
 
 
+@pytest.mark.hil
 def test_bus_level_errors_are_reported_not_fatal(channel, caplog):
     rx = can.Bus(interface="minicity", channel=channel)
     tx = can.Bus(interface="minicity", channel=channel)

@@ -44,6 +44,7 @@ def ours() -> set[str]:
     ({"name": "main"}, "hosts[1].name", "'main' named twice"),
     ({"router": "udp/10.77.0.2:7447"}, "hosts[1].router", "not tcp/ADDRESS:PORT"),
 ])
+@pytest.mark.hil
 def test_a_bad_plan_is_one_line_naming_the_field_and_exit_2(tmp_path, edit, field, reason):
     hosts = [{"name": "main", "address": "10.77.0.1", "runs": ["runner", "mainframe"]},
              {"name": "mocap", "address": "10.77.0.2", "runs": ["mocap", "recorder"]},
@@ -57,6 +58,7 @@ def test_a_bad_plan_is_one_line_naming_the_field_and_exit_2(tmp_path, edit, fiel
     assert "\n" not in line and str(plan) in line and field in line and reason in line, line
 
 
+@pytest.mark.hil
 def test_print_gives_each_host_its_router_and_its_processes_once():
     r = minicity("deploy", str(LAB3), "--print")
     assert r.returncode == 0, r.stderr
@@ -88,6 +90,7 @@ def test_the_clock_filter_takes_each_hosts_fastest_exchange_of_its_window():
     assert f.add([later]) == {"cars": later}  # the fast one has left the window
 
 
+@pytest.mark.hil
 def test_offsets_are_measured_through_the_hlc_and_the_skew_knob_moves_them(tmp_path):
     assert offset_ns(1_000, 5_500, 2_000) == 4_000  # the remote stamp is mid round trip
     with LocalNet(tmp_path / "logs") as net:
@@ -120,6 +123,7 @@ class NamespaceWatch(threading.Thread):
                                                      len(pids))
 
 
+@pytest.mark.hil
 @needs_root
 def test_the_roundabout_over_three_hosts_meets_the_one_host_acceptance(tmp_path):
     before = ours()
@@ -148,6 +152,7 @@ def test_the_roundabout_over_three_hosts_meets_the_one_host_acceptance(tmp_path)
     assert all(ms < 20.0 for ms in res["clock_offsets_ms"].values()), res["clock_offsets_ms"]
 
 
+@pytest.mark.hil
 @needs_root
 def test_a_host_whose_clock_is_80_ms_off_stops_the_run(tmp_path):
     plan = tmp_path / "skew.yaml"
@@ -166,6 +171,7 @@ def test_a_host_whose_clock_is_80_ms_off_stops_the_run(tmp_path):
     assert ours() == before
 
 
+@pytest.mark.hil
 @needs_root
 def test_across_site_routers_each_role_may_publish_only_its_own(tmp_path):
     """Agent 7's subscriber on the main host; publishers on the cars host, each a client of
@@ -213,6 +219,7 @@ def test_across_site_routers_each_role_may_publish_only_its_own(tmp_path):
     assert "vehicle/{car}/reference<-station/st7" not in got, got
 
 
+@pytest.mark.hil
 @needs_root
 def test_sigterm_mid_run_stops_every_process_and_removes_the_namespaces(tmp_path):
     before = ours()

@@ -23,6 +23,8 @@ from schemas.keys import TRUTH
 from schemas.vehicle import TruthPose
 from vehicle_agent import drone_frames as frames
 
+pytestmark = pytest.mark.hil  # real processes, Zenoh sessions or sockets
+
 ACCEPTED, FAILED, UNSUPPORTED = 0, 4, 3
 GUIDED, LAND = 4, 9
 ARMED = 128  # MAV_MODE_FLAG_SAFETY_ARMED

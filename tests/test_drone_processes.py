@@ -26,6 +26,8 @@ from schemas.keys import DRONE_COMMAND, MOCAP, TRUTH
 from schemas.vehicle import MocapPose, TruthPose
 from vehicle_agent.aerial_client import DroneClient
 
+pytestmark = pytest.mark.hil  # real processes, Zenoh sessions or sockets
+
 NS = 1_000_000_000
 
 

@@ -150,6 +150,7 @@ def stream_of(sub) -> dict:
     return stats
 
 
+@pytest.mark.hil
 def test_runtime_delay_rule_across_processes(link_env):
     p = probe(link_env, "sub", 1000, 500)
     watcher = link_env.spawn(
@@ -173,6 +174,7 @@ def test_runtime_delay_rule_across_processes(link_env):
     assert counters["delayed"] == 1000 and counters["dropped_loss"] == 0
 
 
+@pytest.mark.hil
 def test_runtime_loss_duplicates_and_reordering_across_processes(link_env):
     p = probe(link_env, "sub", 100_000, 2000)
     faults(
@@ -201,6 +203,7 @@ def test_runtime_loss_duplicates_and_reordering_across_processes(link_env):
     assert s["reordered"] > survivors * 0.05
 
 
+@pytest.mark.hil
 def test_clear_restores_the_link(link_env):
     faults(link_env, "set", f"{link_env.prefix}/bench/**", "--loss", "1.0")
     faults(link_env, "clear")
@@ -210,6 +213,7 @@ def test_clear_restores_the_link(link_env):
     assert stream_of(p["sub"])["unique"] == 300
 
 
+@pytest.mark.hil
 def test_each_receiver_sees_its_own_losses(link_env):
     a = probe(link_env, "sub-a", 100_000, 1000, "--id", "a")
     b = probe(link_env, "sub-b", 100_000, 1000, "--id", "b")
@@ -222,6 +226,7 @@ def test_each_receiver_sees_its_own_losses(link_env):
     assert sa != sb
 
 
+@pytest.mark.hil
 def test_send_side_rule_and_rules_from_a_config_file(link_env, tmp_path):
     cfg = tmp_path / "link.yaml"
     cfg.write_text(

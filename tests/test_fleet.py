@@ -9,6 +9,8 @@ import pytest
 
 from helpers import minicity
 
+pytestmark = pytest.mark.hil  # real processes, Zenoh sessions or sockets
+
 KEYS = {"deadline_hit", "mocap_rate_hz_min", "e2e_p99_ms", "recorded", "published", "cpu_pct",
         "rss_mb"}
 

@@ -428,6 +428,7 @@ def shaped_garbage(tp: Any) -> st.SearchStrategy[Any]:
 
 
 # --- 1. every topic: random bytes, wrong types, bad fields, oversize -------------------------
+@pytest.mark.hil
 @pytest.mark.parametrize("topic", keys.TOPICS, ids=lambda t: t.pattern)
 @settings(max_examples=examples(12), **FUZZ)
 @given(data=st.data())
@@ -469,6 +470,7 @@ def test_every_topic_counts_every_bad_payload_and_delivers_only_valid_messages(l
     assert got[: len(good)] == [codec.decode(p, topic.type) for p in good]
 
 
+@pytest.mark.hil
 @pytest.mark.parametrize("topic", keys.TOPICS, ids=lambda t: t.pattern)
 @settings(max_examples=examples(2), **FUZZ)
 @given(data=st.data())
@@ -534,6 +536,7 @@ rule_keys = st.sampled_from(["m/**", "**", "minicity/mocap/*", "a/b", "a//b", ""
                              "a/**/**", "a#b", "a?b", "**x"])
 
 
+@pytest.mark.hil
 @settings(max_examples=examples(40), **FUZZ)
 @given(st.lists(st.tuples(rule_keys, rule_keys, st.booleans()), min_size=1, max_size=6),
        st.lists(st.binary(max_size=40), max_size=3))
@@ -570,6 +573,7 @@ def test_fault_rule_sets_that_cannot_apply_are_counted_and_not_installed(faults_
     assert reported == sub.stats
 
 
+@pytest.mark.hil
 @settings(max_examples=examples(60), **FUZZ)
 @given(st.lists(st.none() | st.binary(max_size=40) | any_json.map(dump), max_size=8))
 def test_the_link_report_queryable_answers_garbage_with_an_error(faults_link, payloads):
@@ -584,6 +588,7 @@ def test_the_link_report_queryable_answers_garbage_with_an_error(faults_link, pa
             assert err[0].startswith("bad request")
 
 
+@pytest.mark.hil
 def test_a_refused_request_is_answered_at_once_whatever_keeps_the_log_record():
     held = logging.handlers.MemoryHandler(1000, flushLevel=logging.CRITICAL)  # keeps records
     link_log = logging.getLogger("minicity.link")
@@ -644,6 +649,7 @@ plan_queries = st.builds(
 )
 
 
+@pytest.mark.hil
 @settings(max_examples=examples(40), **FUZZ)
 @example(requests=[("merge", b'{"vehicle":"2","path":"E","t0_ns":0,"v0":0.0,"length":0.0}')])
 @example(requests=[("roundabout", b'{"vehicle":"1","path":"E","t0_ns":9223372036854774952,'
@@ -723,6 +729,7 @@ class HeldPlans:
         return True, ""
 
 
+@pytest.mark.hil
 def test_a_request_from_a_vehicle_not_in_the_run_does_not_block_the_zone(mainframe):
     mf, link = mainframe
     start_run(mf, link)
@@ -808,6 +815,7 @@ def _decode_error(msg: can.Message) -> bool:
     return False
 
 
+@pytest.mark.hil
 @settings(max_examples=examples(150), **FUZZ)
 @given(st.lists(can_frames, min_size=1, max_size=12), st.booleans())
 def test_the_agent_counts_bad_frames_and_keeps_commanding_valid_frames(link, frames_in,
@@ -939,6 +947,7 @@ ids = st.integers(0, 255)
 corruptions = st.sampled_from(["flip", "truncate", "crc", "junk after", "junk before"])
 
 
+@pytest.mark.hil
 @settings(max_examples=examples(250), **FUZZ)
 @given(st.lists(st.tuples(mavlink_message(AGENT_KINDS + VEHICLE_KINDS), ids, ids), min_size=1,
                 max_size=3),
@@ -988,6 +997,7 @@ def test_the_mavlink_parser_drops_and_counts_every_datagram_that_is_not_whole_pa
         assert udp.bad == bad0 + 1 or udp.unknown > unknown0
 
 
+@pytest.mark.hil
 def test_garbage_datagrams_teach_no_peer():
     with MavlinkUdp(Endpoint("udpin", "127.0.0.1", 0), 7, 1) as udp, \
             socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
@@ -1076,6 +1086,7 @@ def test_the_emulated_autopilot_survives_any_message_and_keeps_flying_sanely(msg
     assert drone.z >= 0.0
 
 
+@pytest.mark.hil
 def test_the_drone_client_counts_garbage_and_matches_results_to_their_commands(link):
     client = DroneClient(link, "3")
     mine = client.goto(1.0, 2.0, 1.0)
@@ -1172,6 +1183,7 @@ class _Bus:
         self.sent.append(msg)
 
 
+@pytest.mark.hil
 @pytest.mark.parametrize("what", ["estop", "reference"])
 def test_a_replayed_older_message_does_not_override_a_newer_one(link, what):
     core = _car()

@@ -10,6 +10,7 @@ import threading
 import time
 
 import msgspec
+import pytest
 
 from helpers import last_json, wait_output, wait_until
 from minicity.link import Link, put_burst
@@ -17,6 +18,8 @@ from minicity.zenoh_transport import zenoh_config
 from schemas import codec
 from schemas.admin import BenchSample, FaultRule, LinkQuery
 from schemas.keys import BENCH, LINK_REPORT
+
+pytestmark = pytest.mark.hil  # real processes, Zenoh sessions or sockets
 
 
 def test_pub_sub_across_processes(link_env):

@@ -13,6 +13,8 @@ from minicity.link import Link
 from schemas.keys import PLAN, RUN_CONTROL
 from schemas.mainframe import PlanQueryMsg, RunControl
 
+pytestmark = pytest.mark.hil  # real processes, Zenoh sessions or sockets
+
 NS = 1_000_000_000
 
 

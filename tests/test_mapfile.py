@@ -38,6 +38,7 @@ def _write(tmp_path: Path, text: str) -> Path:
     return path
 
 
+@pytest.mark.hil
 def test_good_file_checks(tmp_path: Path) -> None:
     res = _run("check", str(_write(tmp_path, GOOD)))
     assert res.returncode == 0, res.stderr
@@ -53,6 +54,7 @@ def test_good_file_checks(tmp_path: Path) -> None:
     ("length: 2.0}\n  b:", "length: two}\n  b:", "segments.a.length",
      "expected float | null, got str"),
 ])
+@pytest.mark.hil
 def test_bad_file_is_one_line_and_exit_2(tmp_path: Path, old: str, new: str, field: str,
                                          reason: str) -> None:
     assert old in GOOD
@@ -141,6 +143,7 @@ def test_maps_by_name_or_path(tmp_path: Path) -> None:
         map_file(str(tmp_path / "missing.yaml"))
 
 
+@pytest.mark.hil
 def test_show_writes_a_png(tmp_path: Path) -> None:
     out = tmp_path / "x.png"
     res = _run("show", "roundabout", "--out", str(out))
@@ -150,6 +153,7 @@ def test_show_writes_a_png(tmp_path: Path) -> None:
     assert len(data) > 30_000  # a drawing, not an empty canvas
 
 
+@pytest.mark.hil
 def test_check_prints_a_summary() -> None:
     res = _run("check", "roundabout")
     assert res.returncode == 0, res.stderr

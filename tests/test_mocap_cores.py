@@ -332,6 +332,7 @@ def test_origins_follow_the_source():
     assert check(BridgeConfig(bodies=[Body(id="a")]), "t").virtual()[0].id == "a"
 
 
+@pytest.mark.hil
 def test_the_cli_reports_a_bad_config_in_one_line_exit_2(tmp_path):
     path = tmp_path / "bad.yaml"
     path.write_text("bodies: [{id: car1}, {id: car1}]\n")

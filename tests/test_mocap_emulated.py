@@ -22,6 +22,8 @@ from schemas.header import Header
 from schemas.keys import TRUTH
 from schemas.vehicle import TruthPose
 
+pytestmark = pytest.mark.hil  # real processes, Zenoh sessions or sockets
+
 MS = 1_000_000  # [ns]
 
 

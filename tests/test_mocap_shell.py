@@ -6,6 +6,8 @@ from __future__ import annotations
 import time
 from typing import ClassVar
 
+import pytest
+
 from helpers import wait_until
 from minicity.link import Link
 from mocap_bridge.cli import _DELIVERY_NS, _MAX_HOLD_NS, _RESTAMP_NS, BridgeShell
@@ -15,6 +17,8 @@ from mocap_bridge.source import PoseSource
 from schemas import codec
 from schemas.keys import MOCAP
 from schemas.vehicle import MocapPose
+
+pytestmark = pytest.mark.hil  # real processes, Zenoh sessions or sockets
 
 MS = 1_000_000
 

@@ -19,6 +19,8 @@ from minicity.geometry import quaternion_yaw
 from minicity.link import Link
 from mocap_bridge.truthgen import circle_pose
 
+pytestmark = pytest.mark.hil  # real processes, Zenoh sessions or sockets
+
 NATNET_SERVER = str(Path(__file__).with_name("natnet_server.py"))
 MOCK_BODIES = "Car07(1,2,0,1,0,0,0);Drone1(-1,0.5,1.2,0.7071068,0,0,0.7071068);Ghost(0,0,0,1,0,0,0)"
 

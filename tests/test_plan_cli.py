@@ -15,6 +15,8 @@ from mainframe.planning import LateralConstraint, Plan, PlanRequest, RearConstra
 from mainframe.safety import Safety
 from mainframe.trajectory import Trajectory
 
+pytestmark = pytest.mark.hil  # real processes, Zenoh sessions or sockets
+
 MINICITY = str(Path(sys.executable).parent / "minicity")
 LIMITS = {"vmin": 0.15, "vmax": 0.5, "umin": -0.45, "umax": 0.45}
 SAFETY = {"gamma": 0.07, "rho": 1.0}

@@ -11,6 +11,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.hil  # real processes, Zenoh sessions or sockets
+
 HEAD = ("map: roundabout\nlimits: {vmin: 0.15, vmax: 0.5, umin: -0.45, umax: 0.45}\n"
         "safety: {gamma: 0.07, rho: 1.0}\nvehicles:\n"
         "  - {id: '1', path: P2, release_s: 0.0, entry_speed: 0.4}\n"

@@ -8,6 +8,7 @@ import signal
 import time
 from collections import Counter
 
+import pytest
 from mcap.exceptions import EndOfFile
 from mcap.reader import make_reader
 from mcap.records import Channel, Message
@@ -16,6 +17,8 @@ from mcap.stream_reader import StreamReader
 from helpers import last_json, wait_output, wait_until
 from minicity.link import Link
 from schemas.keys import ALIVE, BENCH
+
+pytestmark = pytest.mark.hil  # real processes, Zenoh sessions or sockets
 
 
 def start_recorder(link_env, path, *extra):

@@ -58,6 +58,7 @@ def test_sim_roundabout_meets_the_acceptance_and_writes_every_output(roundabout_
         assert (out / name).stat().st_size > 10_000, name
 
 
+@pytest.mark.hil
 def test_hil_roundabout_agrees_with_sim_on_the_same_seed(roundabout_sim, tmp_path):
     _, sim = roundabout_sim
     hil = run_scenario(tmp_path, "roundabout", "--runs", "1", "--seed", "3")
@@ -71,6 +72,7 @@ def test_hil_roundabout_agrees_with_sim_on_the_same_seed(roundabout_sim, tmp_pat
         assert abs(h["actual_exit_s"] - s["actual_exit_s"]) <= 0.02 * travel, h["id"]
 
 
+@pytest.mark.hil
 def test_corridor_optimal_beats_its_baseline(tmp_path):
     opt = run_scenario(tmp_path / "opt", "corridor", "--mode", "sim", "--no-plots")
     base = run_scenario(tmp_path / "base", "corridor", "--mode", "sim", "--variant", "baseline",
@@ -89,6 +91,7 @@ def test_corridor_optimal_beats_its_baseline(tmp_path):
     assert all(v["stops"] >= 1 for v in crossing)
 
 
+@pytest.mark.hil
 def test_a_physical_car_without_its_bus_fails_fast_with_a_clear_message(tmp_path):
     scenario = tmp_path / "physical.yaml"
     scenario.write_text(
@@ -123,6 +126,7 @@ def _wait_for_processes(runner: subprocess.Popen[str], name: str, timeout_s: flo
     raise TimeoutError(name)
 
 
+@pytest.mark.hil
 def test_a_crashed_process_is_reported_and_everything_stops(tmp_path):
     runner = _runner(tmp_path)
     try:
@@ -140,6 +144,7 @@ def test_a_crashed_process_is_reported_and_everything_stops(tmp_path):
     assert not [p for p in family if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
 
 
+@pytest.mark.hil
 def test_ctrl_c_tears_everything_down(tmp_path):
     runner = _runner(tmp_path)
     try:
@@ -154,6 +159,7 @@ def test_ctrl_c_tears_everything_down(tmp_path):
     assert not [p for p in family if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
 
 
+@pytest.mark.hil
 def test_delivery_drone_meets_the_car_on_its_plan(tmp_path):
     res = run_scenario(tmp_path, "delivery", "--no-plots", "--seed", "2")
     d = res["delivery"]
@@ -163,6 +169,7 @@ def test_delivery_drone_meets_the_car_on_its_plan(tmp_path):
 
 
 
+@pytest.mark.hil
 def test_mixed_traffic_with_a_scripted_human_over_three_seeds(tmp_path):
     """Issue 7: 0 collisions over 3 seeds; the CAVs keep moving (vmin ≥ 0.05 m/s)."""
     res = run_scenario(tmp_path, "mixed", "--no-plots")

@@ -67,6 +67,7 @@ def test_a_crossing_outside_every_zone_is_refused(tmp_path):
     ("map: merge\nduration_s: soon\nvehicles: []\n", "duration_s"),
     ("map: merge\ncontroller: magic\nvehicles: []\n", "controller"),
 ])
+@pytest.mark.hil
 def test_malformed_scenarios_are_one_line_with_exit_code_2(tmp_path, body, field):
     path = tmp_path / "bad.yaml"
     path.write_text(body)

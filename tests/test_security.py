@@ -17,6 +17,8 @@ import yaml
 from lab.localnet import free_port
 from minicity.supervisor import ProcessGroup, minicity_argv
 
+pytestmark = pytest.mark.hil  # real processes, Zenoh sessions or sockets
+
 NODE = str(Path(__file__).with_name("acl_node.py"))
 
 

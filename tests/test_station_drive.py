@@ -24,6 +24,8 @@ from schemas.keys import ESTOP, MOCAP, RUN_CONTROL, STATUS
 from schemas.mainframe import RunControl
 from vehicle_agent.bodies import body_gap, corners
 
+pytestmark = pytest.mark.hil  # real processes, Zenoh sessions or sockets
+
 # The virtual wheel's axes: 0 steering (−1 left … 1 right), 1 throttle and 2 brake pedals
 # (−1 released … 1 floored); buttons: 0 deadman, 1 take over, 2 hand back, 3 e-stop, 4 release,
 # 5 screenshot (taken while driving).

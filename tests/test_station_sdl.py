@@ -46,6 +46,7 @@ def _pump(pg, device) -> None:
         device.handle(ev)
 
 
+@pytest.mark.hil
 def test_a_virtual_wheel_reads_through_the_mapping_and_survives_unplugging(pg):
     vj = VirtualJoystick(3, 4, "test wheel", "wheel")
     try:
@@ -76,6 +77,7 @@ def test_a_virtual_wheel_reads_through_the_mapping_and_survives_unplugging(pg):
         pg.event.get()
 
 
+@pytest.mark.hil
 def test_a_mapping_the_device_cannot_satisfy_is_refused(pg):
     vj = VirtualJoystick(2, 1, "small pad", "gamepad")
     try:
@@ -92,6 +94,7 @@ def test_a_mapping_the_device_cannot_satisfy_is_refused(pg):
         pg.event.get()
 
 
+@pytest.mark.hil
 def test_calibration_through_the_virtual_wheel(pg, tmp_path):
     """A timeline moves the wheel as a person would; the calibration reads the real device."""
     (tmp_path / "cal.yaml").write_text("""

@@ -14,8 +14,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from mainframe.scenario import load_scenario
 from mainframe.world import World
+
+pytestmark = pytest.mark.hil  # real processes, Zenoh sessions or sockets
 
 HERE = Path(__file__).parent
 
