@@ -35,8 +35,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "plan": ("mainframe.plan_cli", "plan minimal exit times for requests in a JSONL file"),
     "map": ("mainframe.map_cli", "inspect and draw road maps"),
     "mocap": ("mocap_bridge.cli", "motion-capture bridge: emulated, real (motioncapture) or mixed"),
-    "drone-emulator": ("vehicle_agent.drone_emulator_cli", "one virtual drone: autopilot, body"),
-    "aerial-agent": ("vehicle_agent.aerial_agent_cli", "a drone's agent: Zenoh commands ↔ MAVLink"),
+    "drone-emulator": ("drones.emulator.cli", "one virtual drone: autopilot, body"),
+    "aerial-agent": ("drones.agent.cli", "a drone's agent: Zenoh commands ↔ MAVLink"),
     "drive": ("driver_station.drive_cli", "a driver station: a person or a scripted human drives"),
     "session": ("driver_station.session_cli", "driving sessions: report FILE (summary and plot)"),
 }

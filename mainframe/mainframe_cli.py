@@ -22,6 +22,7 @@ import time
 from collections import Counter
 from collections.abc import Callable
 
+from drones.client import DroneClient
 from mainframe.cav import NS, STEP_GAP_NS, STEP_PERIOD_NS, CavCore, Event
 from mainframe.coordinator import PlanAnswer, PlanQuery
 from mainframe.delivery import DroneModel, rendezvous
@@ -49,7 +50,6 @@ from schemas.keys import (
 )
 from schemas.mainframe import MainframeStatus, PlanAnswerMsg, PlanQueryMsg, RunControl, ZoneEvent
 from schemas.vehicle import EStop, MocapPose, Reference, TruthPose, VehicleStatus
-from vehicle_agent.aerial_client import DroneClient
 
 log = logging.getLogger("minicity.mainframe")
 POSE_STALE_NS = 500_000_000  # no pose for this long: stop renewing the car's reference

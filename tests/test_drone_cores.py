@@ -11,6 +11,11 @@ from hypothesis import given
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
+from drones import frames
+from drones.emulator.autopilot import Autopilot, AutopilotParams
+from drones.emulator.dynamics import Drone, DroneParams
+from drones.emulator.streams import Streams
+from drones.modes import Mode
 from schemas import codec
 from schemas.aerial import (
     CommandResult,
@@ -25,10 +30,6 @@ from schemas.aerial import (
 )
 from schemas.header import Header
 from schemas.keys import DRONE_COMMAND, DRONE_RESULT, DRONE_STATUS
-from vehicle_agent import drone_frames as frames
-from vehicle_agent.autopilot import Autopilot, AutopilotParams, Mode
-from vehicle_agent.drone_dynamics import Drone, DroneParams
-from vehicle_agent.drone_streams import Streams
 
 NS = 1_000_000_000
 T0 = 1_800_000_000 * NS

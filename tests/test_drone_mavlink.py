@@ -16,12 +16,12 @@ from typing import Any
 import pytest
 from pymavlink import mavutil
 
+from drones import frames
 from helpers import wait_until
 from lab.localnet import LocalNet
 from minicity.link import Link
 from schemas.keys import TRUTH
 from schemas.vehicle import TruthPose
-from vehicle_agent import drone_frames as frames
 
 pytestmark = pytest.mark.hil  # real processes, Zenoh sessions or sockets
 

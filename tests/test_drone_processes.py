@@ -18,13 +18,13 @@ from dataclasses import dataclass, field
 import pytest
 from pymavlink import mavutil
 
+from drones.client import DroneClient
 from helpers import wait_until
 from lab.localnet import LocalNet
 from minicity.link import Link, Publisher
 from minicity.supervisor import Child
 from schemas.keys import DRONE_COMMAND, MOCAP, TRUTH
 from schemas.vehicle import MocapPose, TruthPose
-from vehicle_agent.aerial_client import DroneClient
 
 pytestmark = pytest.mark.hil  # real processes, Zenoh sessions or sockets
 

@@ -12,14 +12,15 @@ from collections.abc import Callable
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
+from drones.agent.core import AerialCore, AgentParams, Result
+from drones.agent.mavlink import AgentMavlink
+from drones.emulator.autopilot import Autopilot, AutopilotParams
+from drones.emulator.dynamics import Drone, DroneParams
+from drones.emulator.vehicle import VehicleMavlink
+from drones.modes import Mode
 from schemas.aerial import DroneCommand, Follow, GoTo, Hold, Land, LandOnCar, Return, TakeOff
 from schemas.header import Header
 from schemas.vehicle import MocapPose
-from vehicle_agent.aerial_core import AerialCore, AgentParams, Result
-from vehicle_agent.aerial_mavlink import AgentMavlink
-from vehicle_agent.autopilot import Autopilot, AutopilotParams, Mode
-from vehicle_agent.drone_dynamics import Drone, DroneParams
-from vehicle_agent.drone_vehicle import VehicleMavlink
 
 NS = 1_000_000_000
 T0 = 1_800_000_000 * NS

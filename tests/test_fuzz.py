@@ -36,6 +36,14 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
+from drones.agent.core import AerialCore, BodyTrack
+from drones.agent.core import AgentParams as AerialParams
+from drones.agent.mavlink import MAX_ABS, AgentMavlink
+from drones.client import DroneClient
+from drones.emulator.autopilot import Autopilot, AutopilotParams
+from drones.emulator.dynamics import Drone, DroneParams
+from drones.emulator.vehicle import VehicleMavlink
+from drones.mavlink_udp import Endpoint, MavlinkUdp
 from helpers import examples
 from mainframe.mainframe_cli import Mainframe
 from mainframe.mapfile import load_map
@@ -50,16 +58,8 @@ from schemas.aerial import CommandResult, DroneStatus, GoTo
 from schemas.header import Header
 from schemas.mainframe import PlanAnswerMsg, PlanQueryMsg, RunControl
 from schemas.vehicle import EStop, MocapPose, SpeedRef, StopRef, TrajectoryRef
-from vehicle_agent.aerial_client import DroneClient
-from vehicle_agent.aerial_core import AerialCore, BodyTrack
-from vehicle_agent.aerial_core import AgentParams as AerialParams
-from vehicle_agent.aerial_mavlink import MAX_ABS, AgentMavlink
 from vehicle_agent.agent_cli import AgentShell
-from vehicle_agent.autopilot import Autopilot, AutopilotParams
 from vehicle_agent.canbus import pack, unpack
-from vehicle_agent.drone_dynamics import Drone, DroneParams
-from vehicle_agent.drone_mavlink import Endpoint, MavlinkUdp
-from vehicle_agent.drone_vehicle import VehicleMavlink
 from vehicle_agent.hardware import VirtualCar
 from vehicle_agent.onboard import AgentCore, command_frames
 

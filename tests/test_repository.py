@@ -46,7 +46,7 @@ def test_no_file_names_an_absolute_path_of_a_checkout():
 
 
 # --- layers: orchestration → process packages → runtime and schemas ----------------------
-PROCESS = {"mainframe", "vehicle_agent", "mocap_bridge", "driver_station"}
+PROCESS = {"mainframe", "vehicle_agent", "drones", "mocap_bridge", "driver_station"}
 LAYERS = {  # package → the first-party packages it must not import
     "schemas": {"minicity", "lab", *PROCESS},
     "minicity": {"lab", *PROCESS},
@@ -55,16 +55,21 @@ LAYERS = {  # package → the first-party packages it must not import
 FIRST_PARTY = {"schemas", "minicity", "lab", *PROCESS}
 
 
-def _imports(path: Path) -> set[str]:
-    """The first-party packages a module imports, anywhere in it (lazy imports too)."""
+def _modules(path: Path) -> set[str]:
+    """The modules a module imports, anywhere in it (lazy imports too)."""
     tree = ast.parse(path.read_text(), str(path))
-    out = set()
+    out: set[str] = set()
     for node in ast.walk(tree):
-        names = ([a.name for a in node.names] if isinstance(node, ast.Import)
-                 else [node.module or ""] if isinstance(node, ast.ImportFrom) and not node.level
-                 else [])
-        out |= {n.split(".")[0] for n in names} & FIRST_PARTY
+        if isinstance(node, ast.Import):
+            out |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and not node.level and node.module:
+            out |= {node.module, *(f"{node.module}.{a.name}" for a in node.names)}
     return out
+
+
+def _imports(path: Path) -> set[str]:
+    """The first-party packages a module imports."""
+    return {m.split(".")[0] for m in _modules(path)} & FIRST_PARTY
 
 
 def test_imports_run_one_way():
@@ -73,4 +78,12 @@ def test_imports_run_one_way():
         for path in sorted((ROOT / package).rglob("*.py")):
             for imported in sorted(_imports(path) & banned):
                 wrong.append(f"{path.relative_to(ROOT)} imports {imported}")
+    assert not wrong, "\n".join(wrong)
+
+
+def test_the_aerial_agent_takes_nothing_from_the_drone_emulator():
+    """It flies a real autopilot too: flight modes, frames and MAVLink are shared, apart."""
+    wrong = [f"{path.relative_to(ROOT)} imports {m}"
+             for path in sorted((ROOT / "drones" / "agent").rglob("*.py"))
+             for m in sorted(_modules(path)) if m.startswith("drones.emulator")]
     assert not wrong, "\n".join(wrong)

@@ -27,13 +27,13 @@ from pathlib import Path
 
 import psutil
 
+from drones.client import CommandHandle, DroneClient
 from lab.bench import cpu_seconds, emit
 from lab.localnet import LocalNet
 from minicity.link import Link
 from minicity.stats import percentile
 from minicity.supervisor import Child
 from schemas.aerial import DroneStatus
-from vehicle_agent.aerial_client import CommandHandle, DroneClient
 
 NS = 1_000_000_000
 SPACING_M = 0.6  # [m] between the drones' start points

@@ -22,14 +22,14 @@ from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
+from drones import frames
+from drones.modes import COPTER_MODES, Mode
 from schemas.aerial import DroneCommand, DroneStatus, LandedState, Outcome
 from schemas.header import Header
 from schemas.vehicle import MocapPose
-from vehicle_agent import drone_frames as frames
-from vehicle_agent.autopilot import COPTER_MODES, Mode
 
 if TYPE_CHECKING:
-    from vehicle_agent.aerial_tasks import Task
+    from drones.agent.tasks import Task
 
 NS = 1_000_000_000
 NO_ACK = -1  # Call.result when the autopilot never answered
@@ -376,7 +376,7 @@ class AerialCore:
 
     # --- commands ----------------------------------------------------------------------
     def on_command(self, cmd: DroneCommand, now_ns: int) -> None:
-        from vehicle_agent.aerial_tasks import make_task, refusal
+        from drones.agent.tasks import make_task, refusal
 
         kind = cmd.__struct_config__.tag
         why = "no link to the autopilot" if not self.link_ok else refusal(self, cmd, now_ns)

@@ -19,6 +19,9 @@ from typing import ClassVar, Literal
 
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
+from drones.agent.core import AerialCore, Caller, SendSetpoint
+from drones.frames import Vec3
+from drones.modes import COPTER_MODES, Mode
 from schemas.aerial import (
     DroneCommand,
     Follow,
@@ -30,9 +33,6 @@ from schemas.aerial import (
     Return,
     TakeOff,
 )
-from vehicle_agent.aerial_core import AerialCore, Caller, SendSetpoint
-from vehicle_agent.autopilot import COPTER_MODES, Mode
-from vehicle_agent.drone_frames import Vec3
 
 NS = 1_000_000_000
 CUSTOM = float(mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)

@@ -24,16 +24,16 @@ import time
 
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
+from drones.emulator.autopilot import Autopilot, AutopilotParams
+from drones.emulator.dynamics import Drone, DroneParams
+from drones.emulator.vehicle import VehicleMavlink
+from drones.mavlink_udp import MavlinkUdp, default_endpoint, parse_endpoint
 from minicity.config import add_link_args, link_config
 from minicity.errors import InputError
 from minicity.link import Link, Publisher
 from minicity.shell import setup_logging, stop_event
 from schemas.keys import TRUTH
 from schemas.vehicle import TruthPose
-from vehicle_agent.autopilot import Autopilot, AutopilotParams
-from vehicle_agent.drone_dynamics import Drone, DroneParams
-from vehicle_agent.drone_mavlink import MavlinkUdp, default_endpoint, parse_endpoint
-from vehicle_agent.drone_vehicle import VehicleMavlink
 
 log = logging.getLogger("minicity.drone_emulator")
 NS = 1_000_000_000

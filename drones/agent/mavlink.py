@@ -19,9 +19,9 @@ import math
 
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
+from drones import frames
+from drones.agent.core import Action, AerialCore, SendCommand, SendSetpoint
 from schemas.vehicle import MocapPose
-from vehicle_agent import drone_frames as frames
-from vehicle_agent.aerial_core import Action, AerialCore, SendCommand, SendSetpoint
 
 POSITION_ONLY = 3576  # ignore vx vy vz (bits 3–5), afx afy afz (6–8), yaw (10), yaw rate (11)
 USE_VELOCITY = 0b111000  # clear these to use vx vy vz

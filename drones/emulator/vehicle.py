@@ -17,8 +17,8 @@ from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
-from vehicle_agent import drone_frames as frames
-from vehicle_agent.autopilot import Autopilot
+from drones import frames
+from drones.emulator.autopilot import Autopilot
 
 # SYS_STATUS sensor bits this airframe has (gyro, accelerometer, magnetometer, barometer,
 # motor outputs, battery, the vision position input, the pre-arm check).

@@ -23,6 +23,9 @@ import threading
 import time
 from typing import Any
 
+from drones.agent.core import AerialCore, AgentParams
+from drones.agent.mavlink import AgentMavlink
+from drones.mavlink_udp import MavlinkUdp, default_endpoint, parse_endpoint
 from minicity.config import add_link_args, link_config
 from minicity.errors import InputError
 from minicity.link import Link, Subscription
@@ -30,9 +33,6 @@ from minicity.shell import setup_logging, stop_event
 from schemas.aerial import CommandResult, DroneCommand, DroneStatus
 from schemas.keys import DRONE_COMMAND, DRONE_RESULT, DRONE_STATUS, MOCAP
 from schemas.vehicle import MocapPose
-from vehicle_agent.aerial_core import AerialCore, AgentParams
-from vehicle_agent.aerial_mavlink import AgentMavlink
-from vehicle_agent.drone_mavlink import MavlinkUdp, default_endpoint, parse_endpoint
 
 log = logging.getLogger("minicity.aerial")
 NS = 1_000_000_000

@@ -1,0 +1,1 @@
+"""A virtual drone: ArduCopter-like autopilot, body dynamics, its MAVLink end."""
