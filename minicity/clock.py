@@ -160,6 +160,8 @@ class WallClock(Clock):
                 if self.closed:
                     return
                 _, _, timer = heapq.heappop(self._heap)
+            if timer.cancelled:
+                continue
             _call(timer)
             if timer.period_ns and not timer.cancelled:
                 timer.when_ns = timer.next_after(time.time_ns())

@@ -65,6 +65,7 @@ class Network:
                                                   ("sub", "query", "token", "watch", "clock")}
         self._matches: dict[tuple[str, str], list[_Entry]] = {}
         self._nodes: dict[str, Node] = {}
+        self._pauses: dict[str, int] = {}  # how often each node was paused
         self.delivered = 0
 
     # --- nodes -----------------------------------------------------------------------
@@ -92,7 +93,8 @@ class Network:
         """SIGSTOP: the node's calls and deliveries wait; its tokens go after the lease."""
         node = self._nodes[name]
         node.pause()
-        self.clock.call_at(self.clock.now_ns() + LEASE_NS, self._lease_expired, node)
+        self._pauses[name] = pause = self._pauses.get(name, 0) + 1
+        self.clock.call_at(self.clock.now_ns() + LEASE_NS, self._lease_expired, node, pause)
 
     def resume(self, name: str) -> None:
         """SIGCONT: what waited runs now; tokens that went come back."""
@@ -104,8 +106,8 @@ class Network:
                     e.present = True
                     self._token_changed(e.expr, True)
 
-    def _lease_expired(self, node: Node) -> None:
-        if not node.paused:
+    def _lease_expired(self, node: Node, pause: int) -> None:
+        if not node.paused or self._pauses[node.name] != pause:  # resumed since (or again)
             return
         for e in self._entries["token"]:
             if e.node is node and e.present:

@@ -98,9 +98,17 @@ def test_the_wall_clock_calls_in_its_thread_and_closes():
     deadline = start + 2 * NS
     while len([d for d in done if d]) < 1 and clock.now_ns() < deadline:
         pass
+    periodic.cancel()
+    ticks = done.count(0)
+    late = clock.call_after(0.01, lambda: done.append(-1))
+    late.cancel()
+    deadline = clock.now_ns() + 50 * MS
+    while clock.now_ns() < deadline:
+        pass
     clock.close()
     assert done and max(done) - start >= 10 * MS
-    assert periodic is not None and clock.pending() == 0
+    assert done.count(0) <= ticks + 1 and -1 not in done  # cancelled calls are not made
+    assert clock.pending() == 0
 
 
 def test_messages_reach_every_matching_subscriber_after_the_put_returns(run: Run):
@@ -172,11 +180,20 @@ def test_liveliness_comes_and_goes_as_events_and_process_faults_act(run: Run):
     run.net.resume("agent/7")
     run.advance(0.0)
     assert got == [(T0 + 2 * NS, "held")] and seen[-1] == (T0 + 2 * NS, "agent/7", True)
+    # stopped again within the lease of the first stop: the lease counts from the second
+    run.net.pause("agent/7")
+    run.advance(0.5)
+    run.net.resume("agent/7")
+    run.net.pause("agent/7")
+    run.advance(0.9)
+    assert seen[-1] == (T0 + 2 * NS, "agent/7", True)
+    run.net.resume("agent/7")
+    run.advance(0.0)
     # kill -9: its token goes at once and nothing reaches it any more
     run.net.kill("agent/7")
     pub.put(BenchSample(pub.header(), "lost"))
     run.advance(0.1)
-    assert seen[-1] == (T0 + 2 * NS, "agent/7", False) and len(got) == 1
+    assert seen[-1] == (T0 + 3400 * MS, "agent/7", False) and len(got) == 1
     assert watcher.alive() == set()
     # restart: a fresh instance under the same name
     again = run.link("agent", "7")
