@@ -176,7 +176,6 @@ class VirtualClock(Clock):
         self._now = start_ns
         self._heap: list[tuple[int, int, Timer]] = []
         self._order = itertools.count()
-        self.calls = 0
 
     def now_ns(self) -> int:
         return self._now
@@ -198,12 +197,6 @@ class VirtualClock(Clock):
         timer.when_ns = max(when_ns, self._now)
         heapq.heappush(self._heap, (timer.when_ns, next(self._order), timer))
 
-    def next_ns(self) -> int | None:
-        """When the next call is due (None: nothing scheduled)."""
-        while self._heap and self._heap[0][2].cancelled:
-            heapq.heappop(self._heap)
-        return self._heap[0][0] if self._heap else None
-
     def run_until(self, end_ns: int, stop: Callable[[], bool] | None = None) -> None:
         """Make every call due up to `end_ns` (also those they schedule on the way), then stand
         at `end_ns`; with `stop`, end early, after the first call that makes it true."""
@@ -220,7 +213,6 @@ class VirtualClock(Clock):
                     node._parked.append(timer)
                     continue
             self._now = when
-            self.calls += 1
             _call(timer)
             if timer.period_ns and not timer.cancelled:
                 self._push(timer, timer.next_after(when))

@@ -66,7 +66,6 @@ class Network:
         self._matches: dict[tuple[str, str], list[_Entry]] = {}
         self._nodes: dict[str, Node] = {}
         self._pauses: dict[str, int] = {}  # how often each node was paused
-        self.delivered = 0
 
     # --- nodes -----------------------------------------------------------------------
     def open(self, name: str) -> InProcessTransport:
@@ -77,9 +76,6 @@ class Network:
         clock = self.clock.node_clock(name)
         self._nodes[name] = clock.node
         return InProcessTransport(self, clock)
-
-    def node(self, name: str) -> Node:
-        return self._nodes[name]
 
     def kill(self, name: str) -> None:
         """`kill -9`: the node's calls stop and its declarations vanish at once."""
@@ -145,7 +141,6 @@ class Network:
 
     def _deliver(self, entry: _Entry, key: str, payload: bytes) -> None:
         if entry.open:
-            self.delivered += 1
             entry.fn(key, payload)
 
     def get(self, expr: str, payload: bytes) -> list[Reply]:
