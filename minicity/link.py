@@ -113,7 +113,9 @@ def put_burst(burst: Iterable[tuple[Publisher[Any], bytes]]) -> None:
     wake-up across CPUs is slow on this VM; puts a few µs apart wake it for nearly every one.
     60 poses back to back take 0.19–0.23 ms, spread by the Python between them 0.34–0.42 ms
     (a subscriber in another process; docs/mocap.md)."""
-    due = [(pub, payload, pub._route(payload, pub._now())) for pub, payload in burst]
+    burst = list(burst)
+    now_ns = burst[0][0]._now() if burst else 0  # one reading for the whole burst
+    due = [(pub, payload, pub._route(payload, now_ns)) for pub, payload in burst]
     for pub, payload, copies in due:
         for _ in range(copies):
             pub._send(payload)
