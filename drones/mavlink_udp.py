@@ -18,10 +18,11 @@ import socket
 import threading
 import time
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
+from minicity.clock import Clock
 from minicity.ratelog import RateLimitedLog
 
 log = logging.getLogger("minicity.mavlink")
@@ -70,7 +71,10 @@ class MavlinkUdp:
     """One MAVLink UDP socket with its counters."""
 
     def __init__(self, endpoint: Endpoint, src_system: int, src_component: int,
-                 peer_timeout_s: float = 10.0, max_peers: int = 8) -> None:
+                 peer_timeout_s: float = 10.0, max_peers: int = 8,
+                 sock: Any = None, clock: Clock | None = None) -> None:
+        """`sock`: an unbound datagram socket to use (sim's in-process one), `clock` the
+        process's (default: a UDP socket of its own, and the wall clock)."""
         self.endpoint = endpoint
         self.src_system = src_system
         self.src_component = src_component
@@ -88,7 +92,8 @@ class MavlinkUdp:
         self.tx = 0
         self.tx_errors = 0
         self.closed = False
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._now = clock.now_ns if clock is not None else time.time_ns
+        self.sock = sock if sock is not None else socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             if endpoint.mode == "udpin":
                 self.sock.bind((endpoint.host, endpoint.port))
@@ -114,7 +119,7 @@ class MavlinkUdp:
         """Where `send` goes: the udpout address, or the udpin peers heard recently."""
         if self._remote is not None:
             return [self._remote]
-        now = time.time_ns() if now_ns is None else now_ns
+        now = self._now() if now_ns is None else now_ns
         with self._lock:
             return [a for a, t in self._peers.items() if now - t <= self._peer_timeout_ns]
 
@@ -161,7 +166,7 @@ class MavlinkUdp:
             self.rx_datagrams += 1
             msgs = self._parse(data, addr)
             if msgs and self._remote is None:
-                self._learn(addr, time.time_ns() if now_ns is None else now_ns)
+                self._learn(addr, self._now() if now_ns is None else now_ns)
             out.extend((m, addr) for m in msgs)
 
     def _parse(self, data: bytes, addr: Address) -> list[mav.MAVLink_message]:

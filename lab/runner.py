@@ -28,7 +28,7 @@ from lab.deployment import Site, site_of
 from lab.localnet import LocalNet
 from lab.process_faults import ProcessFaultSchedule
 from lab.security import private_lab, write_lab
-from lab.sim import EPOCH_NS, Sim
+from lab.sim import EPOCH_NS, SimProc, SimRun, simulate
 from mainframe.plots import plot_all
 from mainframe.results import compute, read_log
 from mainframe.scenario import Scenario, load_scenario
@@ -149,7 +149,7 @@ def experiment(scenario: Scenario, seeds: list[int], out: Path, mode: str,
     mcap = out / "run.mcap"
     stopped: list[str] = []
     if mode == "sim":
-        windows = _run_sim(scenario, seeds, mcap, prefix)
+        windows = [s.window for s in run_sim(scenario, seeds, out, mcap, variant, prefix)]
     else:
         windows = _run_hil(scenario, seeds, out, mcap, variant, connect, prefix,
                            stopped if keep_going else None, credentials, sites, per_process)
@@ -179,27 +179,25 @@ def _raise_on_sigterm() -> None:
 
 
 # --- sim --------------------------------------------------------------------------------------
-def _run_sim(scenario: Scenario, seeds: list[int], mcap: Path,
-             prefix: str) -> list[tuple[int, int]]:
-    if scenario.spec.drones:
-        raise InputError(scenario.source, "drones", "--mode sim does not step drones: run hil")
-    if scenario.process_faults:
-        raise InputError(scenario.source, "faults", "--mode sim has no processes to fault: "
-                         "run hil")
-    if any(v.human for v in scenario.spec.vehicles):
-        raise InputError(scenario.source, "vehicles", "--mode sim does not seat the scripted "
-                         "human drivers (they drive through a station): run hil")
-    windows = []
+def run_sim(scenario: Scenario, seeds: list[int], out: Path, mcap: Path, variant: str | None,
+            prefix: str) -> list[SimRun]:
+    """Every run in turn, each on a network and virtual clock of its own, into one log."""
+    sims = []
+    logs = out / "logs"
+    logs.mkdir(parents=True, exist_ok=True)
     with McapLog(mcap, Keys(prefix), metadata={"mode": "sim"}) as log_file:
         for k, seed in enumerate(seeds):
             epoch = EPOCH_NS + k * 3600 * NS  # runs an hour apart on the virtual clock
             t = time.perf_counter()
-            sim = Sim(scenario, seed, log_file, run=k + 1, epoch_ns=epoch)
-            sim.run()
-            windows.append((sim.t0 - NS, epoch + int(scenario.spec.duration_s * NS) + 5 * NS))
+            mocap_cfg = logs / f"mocap-run{k + 1}.json"
+            mocap_cfg.write_text(json.dumps(mocap_config(scenario, seed)))
+            procs = run_processes(scenario, World(scenario, 0), seed, mocap_cfg, logs, k + 1,
+                                  variant)
+            sims.append(simulate(scenario, seed, k + 1, epoch, log_file,
+                                 [SimProc(p.name, p.args) for p in procs], prefix))
             log.info("sim run %d/%d (seed %d): %.1f s of wall time", k + 1, len(seeds), seed,
                      time.perf_counter() - t)
-    return windows
+    return sims
 
 
 # --- hil --------------------------------------------------------------------------------------

@@ -1,224 +1,189 @@
-"""`minicity run … --mode sim`: every part of a run stepped in lockstep on a virtual clock.
+"""`minicity run … --mode sim`: every process of a run in this one, on a virtual clock.
 
-The same cores as in `hil` — CAV mode machines, coordinators and planner, baselines, the agents'
-onboard cores, the motor/servo/body emulators, the mocap camera model — in one process, faster
-than real time. They talk through the same messages (references are built and encoded as in
-the mainframe, commands become the same CAN frames), through the scenario's fault rules (each
-receiver its own, as in the link; delays on the virtual clock), and the log is the same kind of
-MCAP file, so one results module reads both modes.
+The same process list as in hil (`lab.runner.run_processes`): each process's arguments are
+parsed by its own command's parser, and its command's `start(args, host, stack)` — the code
+`minicity agent`, `minicity emulator`, … run — is called with a node of one in-process network
+(`minicity.host.Host.sim`), so every shell runs as it does in hil: the agents' step rule, the
+emulators' physics and truth, the bridge's camera model, plausibility and health, the
+mainframe's CAV shells and coordinators, the recorder. Messages move through the in-process
+transport (fault rules and all) and CAN frames through in-process buses, as events of one
+virtual clock: a run repeats exactly, faster than real time. A process fault acts on a node:
+kill (its calls and declarations vanish), stop/continue (its calls wait), restart (a fresh
+start of the same command).
 """
 
 from __future__ import annotations
 
-import heapq
-import itertools
-import math
-import random
+import importlib
+import logging
 from collections.abc import Callable
+from contextlib import ExitStack
 from dataclasses import dataclass
-from typing import Literal
 
-from mainframe.cav import NS, STEP_GAP_NS, Event
-from mainframe.messages import event_message, reference_message
-from mainframe.scenario import Scenario
+from mainframe.scenario import ProcessFault, Scenario
 from mainframe.world import World
-from minicity.faults import FaultChannel, FaultEngine, rule_under
-from minicity.geometry import quaternion_yaw
+from minicity.clock import NS, VirtualClock
+from minicity.config import LinkConfig
+from minicity.errors import InputError
+from minicity.faults import rule_under
+from minicity.host import Host
+from minicity.inprocess import Network
+from minicity.inprocess_can import CanChannels
 from minicity.mcaplog import McapLog
-from mocap_bridge.camera import EmulatedCamera, TruthState, follow_truth
-from mocap_bridge.config import Emulation, Noise
-from mocap_bridge.scene import SceneBuilder
-from schemas import codec
-from schemas.header import Header
-from schemas.keys import MOCAP, REFERENCE, RUN_CONTROL, SCENE, TRUTH, ZONE_EVENT
-from schemas.mainframe import RunControl
-from schemas.vehicle import MocapPose, MocapScene, Reference, TruthPose
-from vehicle_agent.body import Body
-from vehicle_agent.hardware import TRUTH_HZ, VirtualCar
-from vehicle_agent.onboard import AgentCore, command_frames, take_frame
-from vehicle_agent.step_rule import CONTROL_HZ, StepRule
+from minicity.recorder import Recorder
+from schemas.admin import FaultRuleSet
+from schemas.keys import FAULT_RULES, MAINFRAME_STATUS, RUN_CONTROL
+from schemas.mainframe import MainframeStatus, RunControl
 
-PHYSICS_DT_NS = 5_000_000  # 200 Hz
-CONTROL_RULE = StepRule(round(NS / CONTROL_HZ))  # the agents' own
-TRUTH_PERIOD_NS = round(NS / TRUTH_HZ)  # as the emulators publish it
-BASELINE_PERIOD_NS = 50_000_000
-SCENE_PERIOD_NS = 50_000_000  # the bridge's 20 Hz scene
-EPOCH_NS = 1_800_000_000 * NS  # the virtual clock's t = 0 (a fixed date: runs repeat exactly)
-
-
-@dataclass(slots=True)
-class SimCar:
-    id: str
-    body: str
-    hardware: VirtualCar
-    agent: AgentCore
-    last_control_ns: int = 0
-    last_cav_ns: int = 0
-    counter: int = 0
+log = logging.getLogger("minicity.sim")
+EPOCH_NS = 1_800_000_000 * NS  # the virtual clock's first run's t = 0 (a fixed date: runs repeat)
+BOOT_NS = 500_000_000  # from the processes' start to the runner's start command
+LEAD_S = 1.5  # [s] between the start command and the first car's start (as in hil)
+DONE_HOLD_NS = NS  # every CAV done this long: the run ends (as in hil)
+MAINFRAME_GONE_NS = 3 * NS  # the run ends this long after its mainframe was killed (as in hil)
+# the commands whose shells run on a virtual clock, with their module
+SIM_COMMANDS = {
+    "emulator": "vehicle_agent.emulator_cli",
+    "agent": "vehicle_agent.agent_cli",
+    "mocap": "mocap_bridge.cli",
+    "mainframe": "mainframe.mainframe_cli",
+}
 
 
-class Sim:
-    """One run of a scenario, logged to `log`; `run()` returns the mainframe's events."""
+@dataclass(frozen=True, slots=True)
+class SimProc:
+    """A process of the run as sim starts it: its node name and its command line."""
 
-    def __init__(self, scenario: Scenario, seed: int, log: McapLog, run: int = 1,
-                 epoch_ns: int = EPOCH_NS) -> None:
+    name: str
+    argv: tuple[str, ...]
+
+
+def refuse(scenario: Scenario, procs: list[SimProc]) -> None:
+    """One line naming the scenario's field when a part of it cannot run on a virtual clock."""
+    for i, v in enumerate(scenario.spec.vehicles):
+        if v.physical:
+            raise InputError(scenario.source, f"vehicles[{i}].physical", "a physical car "
+                             "drives in real time: run hil")
+    for p in procs:
+        if p.argv[0] not in SIM_COMMANDS:
+            raise InputError(scenario.source, "vehicles", f"--mode sim cannot run {p.name} "
+                             f"(`minicity {p.argv[0]}` has no shell on a virtual clock): "
+                             "run hil")
+
+
+class SimRun:
+    """One run: its network and clock, its processes, the recorder into `log`, the runner's
+    commands; `run()` returns its window on the virtual clock."""
+
+    def __init__(self, scenario: Scenario, seed: int, run: int, epoch_ns: int, log_file: McapLog,
+                 procs: list[SimProc], prefix: str) -> None:
         self.scenario = scenario
         self.seed = seed
         self.run_number = run
         self.epoch_ns = epoch_ns
-        self.keys = log.keys
-        lead = 2.0  # [s] before the first start, so the agents know their poses
-        self.world = World(scenario, epoch_ns)
-        self.t0 = epoch_ns + int((self.world.first_start_s - lead) * NS)
-        self.cars: dict[str, SimCar] = {}
-        road = scenario.road
-        for cav in self.world.cavs.values():
-            pose = road.paths[cav.path_id].pose(cav.stage_s)
-            body = Body(x=pose.x, y=pose.y, yaw=pose.heading,
-                        rng=random.Random(f"body:{seed}:{cav.id}"))
-            self.cars[cav.id] = SimCar(cav.id, f"car{cav.id}", VirtualCar(body=body),
-                                       AgentCore(road, cav.id))
-        m = scenario.spec.mocap
-        emu = Emulation(noise=Noise(m.noise_mm, m.noise_deg), latency_ms=m.latency_ms, seed=seed)
-        self.camera = EmulatedCamera([c.body for c in self.cars.values()], m.rate_hz, emu,
-                                     self.t0)
-        self._truth: dict[str, TruthState] = {}
-        self.log = log
-        self._seq = 0
-        self._logged: dict[str, int] = {}
-        self._rules = [rule_under(r, self.keys.prefix) for r in scenario.link_faults]
-        self._engines: dict[str, FaultEngine] = {}
-        self._channels: dict[tuple[str, str], FaultChannel] = {}
-        self._due: list[tuple[int, int, Callable[..., None], tuple[object, ...]]] = []
-        self._order = itertools.count()
-        self._others = self.world.others()
-        self._scene = SceneBuilder()
+        self.procs = {p.name: p for p in procs}
+        self.prefix = prefix
+        first = World(scenario, 0).first_start_s
+        self.boot_ns = epoch_ns - round((LEAD_S - first) * NS) - BOOT_NS
+        self.clock = VirtualClock(self.boot_ns)
+        self.net = Network(self.clock)
+        self.can = CanChannels(self.clock)
+        self.stacks: dict[str, ExitStack] = {}
+        self.started: dict[str, object] = {}  # process → what its `start` returned (its shells)
+        self.status: MainframeStatus | None = None
+        self.done_since: int | None = None
+        self.end_ns = epoch_ns + round(scenario.spec.duration_s * NS)
+        self.window = (0, 0)
+        self._stack = ExitStack()
+        cfg = LinkConfig(prefix=prefix)
+        rec = self._stack.enter_context(
+            Host.sim(self.net, self.can, "recorder").link(cfg, "recorder", "rec"))
+        self._stack.enter_context(Recorder(rec, log_file.path, into=log_file))
+        self.runner = self._stack.enter_context(
+            Host.sim(self.net, self.can, "runner").link(cfg, "runner", "main",
+                                                        follow_faults=False))
+        self.runner.subscribe(MAINFRAME_STATUS, self._on_status)
 
-    def _header(self, source: str, now_ns: int) -> Header:
-        self._seq += 1
-        return Header(source, self._seq, now_ns)
+    def _on_status(self, st: MainframeStatus) -> None:
+        self.status = st
+        if st.done >= st.total:
+            self.done_since = self.done_since or self.clock.now_ns()
 
-    def run(self) -> list[Event]:
-        """Step until every CAV is done (and 2 s more) or the scenario's duration is up."""
-        end = self.epoch_ns + int(self.scenario.spec.duration_s * NS)
-        now = self.t0
-        next_truth = now
-        next_baseline = now
-        next_scene = now
-        done_at: int | None = None
-        self._control_message("start", now)
-        while now < end:
-            now += PHYSICS_DT_NS
-            t_s = now / NS
-            for car in self.cars.values():
-                hw = car.hardware
-                hw.step(PHYSICS_DT_NS / NS, t_s)
-                for frame in hw.due_frames(t_s):
-                    take_frame(car.agent, frame, hw.params.vesc_id, now)
-            if now >= next_truth:
-                next_truth += TRUTH_PERIOD_NS
-                self._publish_truth(now)
-            if self.world.baselines and now >= next_baseline:
-                next_baseline += BASELINE_PERIOD_NS
-                self.world.step_baselines()
-            for obs in self.camera.step(now, self._truth):
-                self._scene.add(obs)
-                car = self.cars[obs.body.removeprefix("car")]
-                msg = MocapPose(self._header("mocap/sim", now), car.body, obs.frame,
-                                obs.capture_ns, obs.x, obs.y, obs.z, obs.qx, obs.qy, obs.qz,
-                                obs.qw)
-                key = self.keys.key(MOCAP, body=car.body)
-                self._send(f"agent/{car.id}", key, now, self._agent_pose, car, msg)
-                self._send("mainframe/main", key, now, self._mainframe_pose, car, msg)
-            if now >= next_scene and self._scene.latest:
-                next_scene += SCENE_PERIOD_NS
-                self._publish_scene(now)
-            while self._due and self._due[0][0] <= now:
-                _, _, fn, args = heapq.heappop(self._due)
-                fn(now, *args)
-            for car in self.cars.values():  # the agents' deadline steps (no pose)
-                if now >= CONTROL_RULE.deadline(car.last_control_ns, self.t0):
-                    self._control(car, now)
-            self._log_events(now)
-            if done_at is None and self.world.done():
-                done_at = now
-            if done_at is not None and now - done_at > 2 * NS:
-                break
-        self._control_message("stop", now)
-        return [e for c in self.world.cavs.values() for e in c.events]
+    def _finished(self) -> bool:
+        now = self.clock.now_ns()
+        return now >= self.end_ns or (self.done_since is not None
+                                      and now - self.done_since > DONE_HOLD_NS)
 
-    # --- message passing, through the scenario's fault rules -------------------------------
-    def _send(self, node: str, key: str, now: int, fn: Callable[..., None], *args: object) -> None:
-        """Deliver to `node` now, later or never, as the fault rules for it say."""
-        channel = self._channels.get((node, key))
-        if channel is None:
-            engine = self._engines.setdefault(node, FaultEngine(node, self._rules, self.epoch_ns))
-            channel = self._channels[(node, key)] = engine.channel(f"sim:{key}", "receive")
-        delays = channel.decide(key, now)
-        for d in (0.0,) if delays is None else delays:
-            if d <= 0.0:
-                fn(now, *args)
-            else:
-                heapq.heappush(self._due, (now + int(d * NS), next(self._order), fn, args))
+    def start(self, name: str) -> None:
+        """Start process `name` on a fresh node (its first start, or a restart)."""
+        from lab.cli import build_parser  # the commands' own parsers
 
-    def _agent_pose(self, now: int, car: SimCar, msg: MocapPose) -> None:
-        car.agent.on_pose(msg)
-        if CONTROL_RULE.on_pose(now, car.last_control_ns):
-            self._control(car, now)
+        argv = [*self.procs[name].argv, "--prefix", self.prefix]
+        args = build_parser(argv).parse_args(argv)
+        module = importlib.import_module(SIM_COMMANDS[argv[0]])
+        stack = ExitStack()
+        self.stacks[name] = stack
+        self.started[name] = module.start(args, Host.sim(self.net, self.can, name), stack)
 
-    def _mainframe_pose(self, now: int, car: SimCar, msg: MocapPose) -> None:
-        cav = self.world.cavs[car.id]
-        cav.on_pose(msg.x, msg.y, quaternion_yaw(msg.qx, msg.qy, msg.qz, msg.qw), msg.capture_ns)
-        if now - car.last_cav_ns < STEP_GAP_NS:
-            return  # as the mainframe's CAV thread: at most one step per period
-        car.last_cav_ns = now
-        ref = cav.step(now, self._others)
-        if ref is not None:
-            out = reference_message(ref, self._header("mainframe/sim", now), now)
-            key = self.keys.key(REFERENCE, car=car.id)
-            self.log.write(key, codec.encode(out), now)
-            self._send(f"agent/{car.id}", key, now, self._agent_reference, car, out)
+    def run(self) -> tuple[int, int]:
+        """Boot every process, start the run at its epoch, step until every CAV is done (and
+        a second more) or the duration is up; the run's window on the virtual clock."""
+        try:
+            for name in self.procs:
+                self.start(name)
+            self.clock.run_until(self.clock.now_ns() + BOOT_NS)
+            control = self.runner.publisher(RUN_CONTROL)
+            if self.scenario.link_faults:
+                rules = self.runner.publisher(FAULT_RULES)
+                rules.put(FaultRuleSet(rules.header(), version=self.epoch_ns // 1_000_000,
+                                       epoch_ns=self.epoch_ns,
+                                       rules=[rule_under(r, self.prefix)
+                                              for r in self.scenario.link_faults]))
+            control.put(RunControl(control.header(), "start", self.run_number, self.seed,
+                                   self.epoch_ns))
+            for f in self.scenario.process_faults:
+                self.clock.call_at(self.epoch_ns + round(f.at_s * NS), self._inject, f,
+                                   lambda what: control.put(RunControl(
+                                       control.header(), "fault", self.run_number, self.seed,
+                                       self.epoch_ns, reason=what)))
+            self.clock.run_until(self.end_ns, stop=self._finished)
+            control.put(RunControl(control.header(), "stop", self.run_number, self.seed,
+                                   self.epoch_ns))
+            self.clock.run_until(self.clock.now_ns() + 100_000_000)  # the stop is recorded
+            return self.boot_ns, self.clock.now_ns()
+        finally:
+            for stack in reversed(list(self.stacks.values())):
+                stack.close()
+            self._stack.close()
 
-    def _publish_scene(self, now: int) -> None:
-        """Every body at once, to every agent's emergency brake (as the bridge does)."""
-        msg = self._scene.message(self._header("mocap/sim", now))
-        key = self.keys.key(SCENE, bridge="mocap")
-        self.log.write(key, codec.encode(msg), now)
-        for car in self.cars.values():
-            self._send(f"agent/{car.id}", key, now, self._agent_scene, car, msg)
+    def _inject(self, f: ProcessFault, announce: Callable[[str], None]) -> None:
+        announce(f"{f.action} {f.process}")
+        log.warning("process fault: %s %s", f.action, f.process)
+        if f.action == "stop":
+            self.net.pause(f.process)
+            self.clock.call_after(f.for_s, self._resume, f.process, announce)
+            return
+        self.net.kill(f.process)
+        self.stacks.pop(f.process).close()
+        if f.action == "restart":
+            self.clock.call_after(f.for_s, self._restart, f.process, announce)
+        elif f.process == "mainframe":
+            self.end_ns = min(self.end_ns, self.clock.now_ns() + MAINFRAME_GONE_NS)
 
-    def _agent_scene(self, now: int, car: SimCar, msg: MocapScene) -> None:
-        car.agent.on_scene(msg)
+    def _resume(self, name: str, announce: Callable[[str], None]) -> None:
+        announce(f"resume {name}")
+        self.net.resume(name)
 
-    def _agent_reference(self, now: int, car: SimCar, msg: Reference) -> None:
-        car.agent.on_reference(msg)
+    def _restart(self, name: str, announce: Callable[[str], None]) -> None:
+        announce(f"restart {name}")
+        log.warning("process fault: starting %s again", name)
+        self.start(name)
 
-    def _control_message(self, command: Literal["start", "stop"], now: int) -> None:
-        msg = RunControl(self._header("runner/sim", now), command, self.run_number, self.seed,
-                         self.epoch_ns)
-        self.log.write(self.keys.key(RUN_CONTROL), codec.encode(msg), now)
 
-    def _log_events(self, now: int) -> None:
-        for cav in self.world.cavs.values():
-            while len(cav.events) > self._logged.get(cav.id, 0):
-                event = cav.events[self._logged.get(cav.id, 0)]
-                self._logged[cav.id] = self._logged.get(cav.id, 0) + 1
-                msg = event_message(event, self._header("mainframe/sim", now), cav.path_id,
-                                    self.epoch_ns)
-                self.log.write(self.keys.key(ZONE_EVENT), codec.encode(msg), now)
-
-    def _control(self, car: SimCar, now: int) -> None:
-        car.last_control_ns = now
-        car.counter += 1
-        cmd = car.agent.step(now)
-        for frame in command_frames(cmd, car.hardware.params.vesc_id, car.counter):
-            car.hardware.receive(frame, now / NS)
-
-    def _publish_truth(self, now: int) -> None:
-        for car in self.cars.values():
-            b = car.hardware.body
-            self._truth[car.body] = follow_truth(self._truth.get(car.body), b.x, b.y, 0.0,
-                                                 b.yaw, b.v, now)
-            msg = TruthPose(self._header(f"emulator/{car.id}", now), car.body, b.x, b.y,
-                            math.remainder(b.yaw, math.tau), v=b.v)
-            self.log.write(self.keys.key(TRUTH, body=car.body), codec.encode(msg), now)
+def simulate(scenario: Scenario, seed: int, run: int, epoch_ns: int, log_file: McapLog,
+             procs: list[SimProc], prefix: str) -> SimRun:
+    """One run of `scenario` in sim, done (its `window` on the virtual clock)."""
+    refuse(scenario, procs)
+    sim = SimRun(scenario, seed, run, epoch_ns, log_file, procs, prefix)
+    sim.window = sim.run()
+    return sim

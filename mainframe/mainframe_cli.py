@@ -1,13 +1,14 @@
 """`minicity mainframe SCENARIO`: the mainframe process.
 
-The shell around `World`: one thread per CAV (as in the lab) takes that car's mocap poses,
-runs its mode machine and publishes its reference (a human-driven car's thread only tracks it:
-its occupancy of the zones ahead, which the CAVs plan around); each zone's coordinator answers plan
-requests as a Zenoh queryable (`coord/<zone>/plan`), so a CAV's own computer could ask it
-directly — the CAV threads ask it the same way. A baseline thread steps the yield/stop
-controllers; the safety monitor watches ground truth (emulation) or mocap poses, the agents'
-tracking errors and pose ages, and stops the run with an e-stop when it must. The run starts
-when the runner says so (`admin/run`), which fixes the run's epoch.
+The shell around `World`, event-driven on its clock: each CAV's shell (`CavShell`) runs on a
+lane of its own — in hil a thread per CAV, as in the lab; in sim the virtual clock's calls —
+takes that car's mocap poses, runs its mode machine and publishes its reference (a
+human-driven car's only tracks it: its occupancy of the zones ahead, which the CAVs plan
+around). Each zone's coordinator answers plan requests as a queryable (`coord/<zone>/plan`),
+so a CAV's own computer could ask it directly — the CAV shells ask it the same way. The
+baselines step at 20 Hz; the safety monitor watches ground truth (emulation) or mocap poses,
+the agents' tracking errors and pose ages, and stops the run with an e-stop when it must. The
+run starts when the runner says so (`admin/run`), which fixes the run's epoch.
 """
 
 from __future__ import annotations
@@ -16,24 +17,25 @@ import argparse
 import functools
 import logging
 import os
-import queue
 import threading
-import time
 from collections import Counter
-from collections.abc import Callable
+from contextlib import ExitStack
+from typing import Literal
 
 from drones.client import DroneClient
-from mainframe.cav import NS, STEP_GAP_NS, STEP_PERIOD_NS, CavCore, Event
+from mainframe.cav import NS, STEP_GAP_NS, STEP_PERIOD_NS, CavCore, Event, Others
 from mainframe.coordinator import PlanAnswer, PlanQuery
 from mainframe.delivery import DroneModel, rendezvous
 from mainframe.messages import answer_message, event_message, reference_message
 from mainframe.monitor import SafetyMonitor
 from mainframe.scenario import DroneSpec, Scenario, load_scenario
 from mainframe.world import World
+from minicity.clock import Lane, Timer
 from minicity.clock_offsets import ClockFilter
 from minicity.config import LinkConfig, add_link_args, downsampled, link_config
 from minicity.errors import LinkError
 from minicity.geometry import quaternion_yaw
+from minicity.host import Host
 from minicity.link import Link, Publisher
 from minicity.shell import setup_logging, stop_event
 from schemas.keys import (
@@ -53,8 +55,13 @@ from schemas.vehicle import EStop, MocapPose, Reference, TruthPose, VehicleStatu
 
 log = logging.getLogger("minicity.mainframe")
 POSE_STALE_NS = 500_000_000  # no pose for this long: stop renewing the car's reference
+TICK_NS = 50_000_000  # a car's shell looks at what does not wait for its poses at 20 Hz
 MONITOR_PERIOD_S = 0.05
+MONITOR_PERIOD_NS = round(MONITOR_PERIOD_S * NS)
+STATUS_PERIOD_NS = 500_000_000
+BASELINE_PERIOD_NS = 50_000_000
 CLOCK_PERIOD_S = 0.25
+CLOCK_PERIOD_NS = round(CLOCK_PERIOD_S * NS)
 HUMAN_PERIOD_NS = 50_000_000  # a human car's occupancy is updated at 20 Hz
 FUTURE_POSE_NS = 100_000_000  # a pose captured further ahead than this is not believed
 PLAN_WINDOW_NS = (-10 * 1_000_000_000, 24 * 3600 * 1_000_000_000)  # t0 from the run's start
@@ -69,9 +76,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 class Mainframe:
+    """The mainframe's shell: subscriptions and queryables at once; at the run's start a
+    `CavShell` per car on a lane of its own (a thread in hil, as in the lab), the safety
+    monitor, status, host clocks and baselines on the clock."""
+
     def __init__(self, scenario: Scenario, link: Link, use_truth: bool) -> None:
         self.scenario = scenario
         self.link = link
+        self.clock = link.clock
         self.use_truth = use_truth
         self.physical = {v.id for v in scenario.spec.vehicles if v.physical}  # no truth for them
         self.world: World | None = None
@@ -79,20 +91,25 @@ class Mainframe:
         self.lock = threading.Lock()
         self.started = threading.Event()
         self.stop_run = threading.Event()
+        self.finished = threading.Event()  # the run stopped: status sent, timers cancelled
         self.stopped_reason = ""
         self.plans = 0
         self.monitor = SafetyMonitor()
+        self.cavs: dict[str, CavShell] = {}
+        self._timers: list[Timer] = []
+        self._lanes: list[Lane] = []
+        self._missions: list[threading.Thread] = []
+        self._next_status_ns = 0
+        self._clocks = ClockFilter(window=8)
         self.events: Publisher[ZoneEvent] = link.publisher(ZONE_EVENT)
         self.status: Publisher[MainframeStatus] = link.publisher(MAINFRAME_STATUS)
         self.estop: Publisher[EStop] = link.publisher(ESTOP)
         self.refs: dict[str, Publisher[Reference]] = {
             v.id: link.publisher(REFERENCE, car=v.id) for v in scenario.spec.vehicles}
-        self.poses: dict[str, queue.SimpleQueue[MocapPose]] = {
-            v.id: queue.SimpleQueue() for v in scenario.spec.vehicles}
         for zid in scenario.road.zones:
             link.serve(PLAN, functools.partial(self._serve_plan, zid), zone=zid)
         for v in scenario.spec.vehicles:
-            link.subscribe(MOCAP, self.poses[v.id].put, body=f"car{v.id}")
+            link.subscribe(MOCAP, functools.partial(self._on_pose, v.id), body=f"car{v.id}")
         link.subscribe(RUN_CONTROL, self._on_run)
         link.subscribe(STATUS, self._on_status)
         if use_truth:  # the cars' (a drone over a car is not a collision)
@@ -108,20 +125,26 @@ class Mainframe:
                 self.run = msg.run
                 self.started.set()
                 log.info("run %d: epoch %.3f s from now", msg.run,
-                         (msg.epoch_ns - time.time_ns()) / NS)
+                         (msg.epoch_ns - self.clock.now_ns()) / NS)
+                self._begin(self.world)
             elif msg.command == "stop":
                 self.stop_run.set()
+
+    def _on_pose(self, car: str, pose: MocapPose) -> None:
+        shell = self.cavs.get(car)
+        if shell is not None:
+            shell.lane.submit(shell.on_pose, pose)
 
     def _on_status(self, msg: VehicleStatus) -> None:
         world = self.world
         if msg.mode == "manual" and world is not None and msg.car in world.cavs:
-            world.cavs[msg.car].manual = True  # its thread hands it over to human tracking
+            world.cavs[msg.car].manual = True  # its shell hands it over to human tracking
         if msg.mode == "auto":
-            self.monitor.on_tracking(msg.car, msg.lateral_error, time.time_ns())
+            self.monitor.on_tracking(msg.car, msg.lateral_error, self.clock.now_ns())
 
     def _on_alive(self, kind: str, car: str, alive: bool) -> None:
         """An agent's liveliness token came or went (killed: at once; hung: after its lease);
-        the car's thread acts on it."""
+        the car's shell acts on it."""
         world = self.world
         cav = world.cavs.get(car) if world is not None else None
         if cav is None or cav.mode in ("human", "parked"):
@@ -132,7 +155,7 @@ class Mainframe:
         elif cav.mode == "failed":
             log.warning("car %s: its agent is back", car)
             cav.agent_back = True
-        else:  # back before its thread saw it gone (or before its start): nothing happened
+        else:  # back before its shell saw it gone (or before its start): nothing happened
             cav.agent_gone = False
 
     def _on_truth(self, msg: TruthPose) -> None:
@@ -163,9 +186,8 @@ class Mainframe:
             self.plans += 1
         return answer_message(answer, world.epoch_ns, us)
 
-    # --- the CAV threads ----------------------------------------------------------------
-    def _plan_over_link(self, zone: str, query: PlanQuery) -> tuple[PlanAnswer, float]:
-        """A CAV asks its zone's coordinator through Zenoh, as a CAV's own computer would."""
+    def plan_over_link(self, zone: str, query: PlanQuery) -> tuple[PlanAnswer, float]:
+        """A CAV asks its zone's coordinator through the link, as a CAV's own computer would."""
         assert self.world is not None
         epoch = self.world.epoch_ns
         msg = PlanQueryMsg(query.vehicle, query.path, epoch + round(query.t0 * NS), query.v0,
@@ -179,64 +201,21 @@ class Mainframe:
                           (a.tf_ns - epoch) / NS, a.a, a.b, a.c, a.d, a.binding,
                           a.reason), a.compute_us
 
-    def _take_pose(self, car: CavCore, pose: MocapPose) -> None:
+    def take_pose(self, car: CavCore, pose: MocapPose) -> bool:
         """A car's mocap pose into its core, and to the safety monitor where no ground truth
-        stands in (a physical car, or a run without --truth)."""
-        if pose.capture_ns > time.time_ns() + FUTURE_POSE_NS:  # a forged or broken clock
+        stands in (a physical car, or a run without --truth); False if not believed."""
+        now = self.clock.now_ns()
+        if pose.capture_ns > now + FUTURE_POSE_NS:  # a forged or broken clock
             self.link.ratelog.warning("future-pose", "car %s: pose captured %.3f s in the "
-                                      "future dropped", car.id,
-                                      (pose.capture_ns - time.time_ns()) / NS)
-            return
+                                      "future dropped", car.id, (pose.capture_ns - now) / NS)
+            return False
         yaw = quaternion_yaw(pose.qx, pose.qy, pose.qz, pose.qw)
         car.on_pose(pose.x, pose.y, yaw, pose.capture_ns)
         if not self.use_truth or car.id in self.physical:
             self.monitor.on_pose(car.id, pose.capture_ns, pose.x, pose.y, yaw)
+        return True
 
-    def cav_thread(self, cav: CavCore, stop: threading.Event) -> None:
-        """Take the car's poses, step its mode machine, publish what it says, log its events.
-
-        Without a pose for `POSE_STALE_NS` the thread stops renewing the car's reference, so
-        the car stops on its own (its agent's watchdog has already stopped it by then)."""
-        assert self.world is not None
-        others = self.world.others(self._plan_over_link)
-        poses = self.poses[cav.id]
-        pub = self.refs[cav.id]
-        logged = 0
-        last_pose = 0
-        last_step = 0
-        while not stop.is_set() and not self.stop_run.is_set():
-            early = last_step + STEP_GAP_NS - time.time_ns()
-            if early > 0:  # at most one step per period: the poses meanwhile are superseded
-                stop.wait(early / NS)
-            try:
-                pose: MocapPose | None = poses.get(timeout=0.05)
-            except queue.Empty:
-                pose = None
-            now = time.time_ns()
-            if pose is not None:
-                while True:  # only the newest pose matters
-                    try:
-                        pose = poses.get_nowait()
-                    except queue.Empty:
-                        break
-                self._take_pose(cav, pose)
-                last_pose = now
-            if cav.manual:  # a station took it over: a human drives it for the rest of the run
-                log.warning("car %s is driven from its station: tracked as a human car", cav.id)
-                self.world.take_over(cav)
-                self.human_thread(cav, stop)
-                return
-            if cav.agent_gone and cav.mode != "staged":
-                logged = self._log_events(cav, self._failed(cav, stop, logged))
-                continue
-            if last_pose and now - last_pose < POSE_STALE_NS:
-                last_step = now
-                ref = cav.step(now, others)
-                if ref is not None:
-                    pub.put(reference_message(ref, pub.header(), now))
-            logged = self._log_events(cav, logged)
-
-    def _log_events(self, cav: CavCore, logged: int) -> int:
+    def log_events(self, cav: CavCore, logged: int) -> int:
         assert self.world is not None
         while logged < len(cav.events):
             event = cav.events[logged]
@@ -245,44 +224,86 @@ class Mainframe:
                                           self.world.epoch_ns))
         return logged
 
-    def _failed(self, cav: CavCore, stop: threading.Event, logged: int) -> int:
-        """The car's agent is gone: nothing is sent to it; it is an obstacle the others plan
-        around until its agent is back, then it is handed back from where it stands."""
-        assert self.world is not None
-        cav.events.append(Event("failed", cav.id, cav.zone.zone if cav.zone else "",
-                                time.time_ns(), cav.v))
-        self.world.take_over(cav, "failed")
-        logged = self._log_events(cav, logged)
-        back = lambda: cav.agent_back or not cav.agent_gone  # noqa: E731 — token came back
-        self.human_thread(cav, stop, until=back)
-        if back():
-            self.world.hand_back(cav, time.time_ns())
-            log.warning("car %s: handed back (%s)", cav.id, cav.mode)
-        return logged
+    # --- the run ------------------------------------------------------------------------
+    def _begin(self, world: World) -> None:
+        """Every car's shell on its lane, and the periodic work, on the clock (a run started
+        again on the same process, as a test does, ends the one before)."""
+        self._halt()
+        clock = self.clock
+        others = world.others(self.plan_over_link)
+        for i, (cid, cav) in enumerate(world.cavs.items()):
+            lane = clock.lane(f"cav-{cid}")
+            self._lanes.append(lane)
+            shell = CavShell(self, cav, others, lane)
+            self.cavs[cid] = shell
+            # staggered, so that the cars' idle steps do not all come at once
+            first = clock.now_ns() + (i * TICK_NS) // max(1, len(world.cavs))
+            self._timers.append(clock.every(TICK_NS, lane.submit, shell.tick, first_ns=first))
+        if world.baselines:
+            lane = clock.lane("baselines")
+            self._lanes.append(lane)
+            self._timers.append(clock.every(BASELINE_PERIOD_NS, lane.submit,
+                                            world.step_baselines))
+        clocks = clock.lane("clocks")  # a reading waits for its answers: not on the clock
+        self._lanes.append(clocks)
+        clocks.submit(self._read_clocks, clocks)
+        self._timers.append(clock.every(MONITOR_PERIOD_NS, self._supervise))
+        for d in self.scenario.spec.drones:  # a mission waits on its drone: a thread each
+            t = threading.Thread(target=self.mission_thread, args=(d,), daemon=True,
+                                 name=f"drone-{d.id}")
+            self._missions.append(t)
+            t.start()
 
-    def human_thread(self, car: CavCore, stop: threading.Event,
-                     until: Callable[[], bool] = lambda: False) -> None:
-        """Track a human-driven (or failed) car: its poses make it an occupant of the zones
-        ahead, at most every `HUMAN_PERIOD_NS`; it is sent nothing."""
-        assert self.world is not None
-        poses = self.poses[car.id]
-        last_track = 0
-        while not stop.is_set() and not self.stop_run.is_set() and not until():
-            try:
-                pose = poses.get(timeout=0.05)
-            except queue.Empty:
-                continue
-            self._take_pose(car, pose)
-            now = time.time_ns()
-            if now - last_track >= HUMAN_PERIOD_NS:
-                last_track = now
-                self.world.track(car)
+    def _supervise(self) -> None:
+        """The safety monitor at 20 Hz, status at 2 Hz, until the run ends."""
+        world = self.world
+        assert world is not None
+        now = self.clock.now_ns()
+        reason = self.monitor.check(now, list(world.cavs)) if now >= world.epoch_ns else None
+        if reason and not self.stopped_reason:
+            self.stopped_reason = reason
+            log.error("safety monitor: %s: e-stop", reason)
+            for _ in range(3):
+                self.estop.put(EStop(self.estop.header(), True, reason))
+            self.stop_run.set()
+        if now >= self._next_status_ns or self.stop_run.is_set():
+            self._next_status_ns = now + STATUS_PERIOD_NS
+            self._publish_status(now)
+        if self.stop_run.is_set():
+            self.end()
+
+    def end(self) -> None:
+        """The run is over: no more periodic work, lanes closed; safe to call twice."""
+        self.stop_run.set()
+        self._halt()
+        self.finished.set()
+
+    def _halt(self) -> None:
+        for t in self._timers:
+            t.cancel()
+        for lane in self._lanes:
+            lane.close()
+        self._timers, self._lanes = [], []
+
+    def _read_clocks(self, lane: Lane) -> None:
+        """Every host's clock offset at 4 Hz into the safety monitor: per host the best
+        exchange of the last 2 s (`minicity.clock_offsets.ClockFilter`)."""
+        if self.stop_run.is_set():
+            return
+        begun = self.clock.now_ns()
+        best = self._clocks.add(self.link.clocks(timeout_s=CLOCK_PERIOD_S))
+        now = self.clock.now_ns()
+        for host, c in best.items():
+            self.monitor.on_clock(host, c.offset_ns, now)
+        self._timers.append(self.clock.call_at(max(now, begun + CLOCK_PERIOD_NS), lane.submit,
+                                               self._read_clocks, lane))
 
     # --- deliveries ---------------------------------------------------------------------
-    def mission_thread(self, drone: DroneSpec, stop: threading.Event) -> None:
+    def mission_thread(self, drone: DroneSpec) -> None:
         """Fly drone to its car: take off at the start, and once the car has a zone plan,
         meet it at a point and time on that plan (`mainframe.delivery`)."""
         assert self.world is not None
+        stop = self.stop_run
         client = DroneClient(self.link, drone.id)
         try:
             client.wait_ready(30.0)
@@ -295,10 +316,11 @@ class Mainframe:
         cav = self.world.cavs[drone.deliver_to]
         airborne = DroneModel(takeoff_s=0.0)
         meet = None
-        while not stop.is_set() and not self.stop_run.is_set():
+        while not stop.is_set():
             plan = cav.plan
             if plan is not None:
-                meet = rendezvous(plan, cav.path, (drone.x, drone.y), time.time_ns(), airborne)
+                meet = rendezvous(plan, cav.path, (drone.x, drone.y), self.clock.now_ns(),
+                                  airborne)
                 if meet is not None:
                     break
             stop.wait(0.05)
@@ -308,52 +330,13 @@ class Mainframe:
             log.error("drone %s: take-off %s", drone.id, takeoff.reason)
             return
         log.info("drone %s meets car %s at (%.2f, %.2f) in %.1f s", drone.id, cav.id, meet.x,
-                 meet.y, (meet.t_ns - time.time_ns()) / NS)
+                 meet.y, (meet.t_ns - self.clock.now_ns()) / NS)
         handle = client.land_on_car(f"car{cav.id}", meet.x, meet.y, meet.t_ns)
         try:
             result = handle.wait(60.0)
             log.info("drone %s: delivery %s %s", drone.id, result.outcome, result.reason)
         except TimeoutError:
             log.error("drone %s: no outcome of the delivery", drone.id)
-
-    # --- the rest -----------------------------------------------------------------------
-    def baseline_thread(self, stop: threading.Event) -> None:
-        assert self.world is not None
-        while not stop.wait(0.05) and not self.stop_run.is_set():
-            self.world.step_baselines()
-
-    def supervise(self, stop: threading.Event) -> None:
-        """Status at 2 Hz and the safety monitor at 20 Hz until the run ends."""
-        assert self.world is not None
-        world = self.world
-        cars = list(world.cavs)
-        next_status = 0.0
-        while not stop.wait(MONITOR_PERIOD_S):
-            now = time.time_ns()
-            reason = self.monitor.check(now, cars) if now >= world.epoch_ns else None
-            if reason and not self.stopped_reason:
-                self.stopped_reason = reason
-                log.error("safety monitor: %s: e-stop", reason)
-                for _ in range(3):
-                    self.estop.put(EStop(self.estop.header(), True, reason))
-                self.stop_run.set()
-            if time.monotonic() >= next_status or self.stop_run.is_set():
-                next_status = time.monotonic() + 0.5
-                self._publish_status(now)
-            if self.stop_run.is_set():
-                return
-
-    def clock_thread(self, stop: threading.Event) -> None:
-        """Every host's clock offset at 4 Hz into the safety monitor: per host the best
-        exchange of the last 2 s (`minicity.clock_offsets.ClockFilter`)."""
-        clocks = ClockFilter(window=8)
-        while not stop.is_set() and not self.stop_run.is_set():
-            t = time.monotonic()
-            best = clocks.add(self.link.clocks(timeout_s=CLOCK_PERIOD_S))
-            now = time.time_ns()
-            for host, c in best.items():
-                self.monitor.on_clock(host, c.offset_ns, now)
-            stop.wait(max(0.0, CLOCK_PERIOD_S - (time.monotonic() - t)))
 
     def _publish_status(self, now: int) -> None:
         world = self.world
@@ -371,6 +354,85 @@ class Mainframe:
             clock_offsets_ms={h: round(ms, 3) for h, ms in self.monitor.clock_ms.items()}))
 
 
+class CavShell:
+    """One car as the mainframe drives it, called on its lane: a pose steps its mode machine
+    (at most one step per period: the poses between are taken, not stepped on) and sends what
+    it says; the tick every `TICK_NS` does what does not wait for a pose — a station's
+    takeover, an agent gone or back, a step when poses stop (until `POSE_STALE_NS`: then the
+    car stops on its own, its agent's watchdog having stopped it already), its events."""
+
+    def __init__(self, mf: Mainframe, cav: CavCore, others: Others, lane: Lane) -> None:
+        self.mf = mf
+        self.cav = cav
+        self.others = others
+        self.lane = lane
+        self.clock = mf.clock
+        self.pub = mf.refs[cav.id]
+        self.state: Literal["auto", "human", "failed"] = "human" if cav.mode == "human" \
+            else "auto"
+        self._logged = 0
+        self._last_pose = 0
+        self._last_step = 0
+        self._last_track = 0
+
+    def on_pose(self, pose: MocapPose) -> None:
+        if self.mf.stop_run.is_set() or not self.mf.take_pose(self.cav, pose):
+            return
+        now = self.clock.now_ns()
+        self._last_pose = now
+        if self.state != "auto":
+            self._track(now)
+        elif not self._handover(now) and now - self._last_step >= STEP_GAP_NS:
+            self._step(now)
+
+    def tick(self) -> None:
+        if self.mf.stop_run.is_set():
+            return
+        now = self.clock.now_ns()
+        if self.state == "failed" and (self.cav.agent_back or not self.cav.agent_gone):
+            self.mf.world.hand_back(self.cav, now)  # type: ignore[union-attr]
+            self.state = "auto"
+            log.warning("car %s: handed back (%s)", self.cav.id, self.cav.mode)
+        if self.state == "auto" and not self._handover(now) and \
+                now - self._last_step >= TICK_NS and now - self._last_pose < POSE_STALE_NS:
+            self._step(now)
+        self._logged = self.mf.log_events(self.cav, self._logged)
+
+    def _handover(self, now: int) -> bool:
+        """A station took the car, or its agent is gone: the car is tracked from now on."""
+        cav, world = self.cav, self.mf.world
+        assert world is not None
+        if cav.manual:  # a human drives it for the rest of the run
+            log.warning("car %s is driven from its station: tracked as a human car", cav.id)
+            world.take_over(cav)
+            self.state = "human"
+        elif cav.agent_gone and cav.mode != "staged":
+            # nothing is sent to it; it is an obstacle the others plan around until its agent
+            # is back, then it is handed back from where it stands
+            cav.events.append(Event("failed", cav.id, cav.zone.zone if cav.zone else "", now,
+                                    cav.v))
+            world.take_over(cav, "failed")
+            self.state = "failed"
+        else:
+            return False
+        self._logged = self.mf.log_events(cav, self._logged)
+        return True
+
+    def _step(self, now: int) -> None:
+        self._last_step = now
+        ref = self.cav.step(now, self.others)
+        if ref is not None:
+            self.pub.put(reference_message(ref, self.pub.header(), now))
+        self._logged = self.mf.log_events(self.cav, self._logged)
+
+    def _track(self, now: int) -> None:
+        """A human-driven or failed car: an occupant of the zones ahead, updated at most every
+        `HUMAN_PERIOD_NS`; it is sent nothing."""
+        if now - self._last_track >= HUMAN_PERIOD_NS:
+            self._last_track = now
+            self.mf.world.track(self.cav)  # type: ignore[union-attr]
+
+
 def receive_rates(cfg: LinkConfig, scenario: Scenario, truth: bool) -> LinkConfig:
     """Poses at most as often as a CAV thread steps (its 50 Hz, with room for jitter) and
     ground truth as often as the safety monitor looks (20 Hz): Zenoh drops the rest of each
@@ -386,33 +448,27 @@ def receive_rates(cfg: LinkConfig, scenario: Scenario, truth: bool) -> LinkConfi
 
 def run(args: argparse.Namespace) -> int:
     setup_logging()
-    scenario = load_scenario(args.scenario, args.variant)
     stop = stop_event()
-    with Link(receive_rates(link_config(args), scenario, args.truth), "mainframe",
-              "main") as link:
-        mf = Mainframe(scenario, link, args.truth)
-        link.ready()
-        log.info("mainframe: scenario %s, %d CAVs, %d zones, pid %d", scenario.name,
-                 len(scenario.spec.vehicles), len(scenario.road.zones), os.getpid())
-        while not stop.is_set() and not mf.started.wait(0.1):
+    with ExitStack() as stack:
+        mf = start(args, Host(), stack)
+        log.info("mainframe: scenario %s, %d CAVs, %d zones, pid %d", mf.scenario.name,
+                 len(mf.scenario.spec.vehicles), len(mf.scenario.road.zones), os.getpid())
+        while not stop.is_set() and not mf.finished.wait(0.1):
             pass
-        if mf.world is None:
-            return 0
-        threads = [threading.Thread(
-            target=mf.human_thread if cav.mode == "human" else mf.cav_thread, args=(cav, stop),
-            name=f"cav-{cid}", daemon=True) for cid, cav in mf.world.cavs.items()]
-        threads += [threading.Thread(target=mf.mission_thread, args=(d, stop), daemon=True,
-                                     name=f"drone-{d.id}") for d in scenario.spec.drones]
-        threads.append(threading.Thread(target=mf.clock_thread, args=(stop,), daemon=True,
-                                        name="clocks"))
-        if mf.world.baselines:
-            threads.append(threading.Thread(target=mf.baseline_thread, args=(stop,),
-                                            daemon=True))
-        for t in threads:
-            t.start()
-        mf.supervise(stop)
-        while not stop.is_set() and mf.stop_run.is_set() and mf.stopped_reason:
+        while not stop.is_set() and mf.stopped_reason:
             stop.wait(0.5)  # keep the e-stop standing until the runner ends us
-        for t in threads:
+        mf.end()
+        for t in mf._missions:
             t.join(timeout=2.0)
     return 0
+
+
+def start(args: argparse.Namespace, host: Host, stack: ExitStack) -> Mainframe:
+    """The mainframe, waiting for the runner's start; it runs until `stack` closes."""
+    scenario = load_scenario(args.scenario, args.variant)
+    link = stack.enter_context(host.link(receive_rates(link_config(args), scenario, args.truth),
+                                         "mainframe", "main"))
+    mf = Mainframe(scenario, link, args.truth)
+    stack.callback(mf.end)
+    link.ready()
+    return mf

@@ -17,6 +17,7 @@ from __future__ import annotations
 import heapq
 import itertools
 import logging
+import queue
 import threading
 import time
 from abc import ABC, abstractmethod
@@ -105,9 +106,65 @@ class Clock(ABC):
         first = self.now_ns() + period_ns if first_ns is None else first_ns
         return self._schedule(Timer(first, fn, args, period_ns, self.node))
 
+    def lane(self, name: str) -> Lane:
+        """Calls made one at a time in the order submitted, apart from this clock's own: in
+        `hil` a thread of its own (the mainframe's thread per CAV), in `sim` the node's calls."""
+        return _SoonLane(self)
+
     def close(self) -> None:
         """Make no more calls (a virtual clock: its owner stops running it)."""
         self.closed = True
+
+
+class Lane:
+    """Where a shell's calls run one after another (see `Clock.lane`)."""
+
+    def submit(self, fn: Callable[..., Any], *args: Any) -> None:
+        raise NotImplementedError
+
+    def close(self) -> None:
+        """Make no more calls; safe to call twice."""
+
+
+class _SoonLane(Lane):
+    """On a virtual clock: a call now, after those already due."""
+
+    def __init__(self, clock: Clock) -> None:
+        self._clock = clock
+        self._open = True
+
+    def submit(self, fn: Callable[..., Any], *args: Any) -> None:
+        if self._open:
+            self._clock.call_at(self._clock.now_ns(), fn, *args)
+
+    def close(self) -> None:
+        self._open = False
+
+
+class _ThreadLane(Lane):
+    """On the wall clock: one thread, a queue in front of it."""
+
+    def __init__(self, name: str) -> None:
+        self._queue: queue.SimpleQueue[tuple[Callable[..., Any], tuple[Any, ...]] | None] = \
+            queue.SimpleQueue()
+        self._open = True
+        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
+        self._thread.start()
+
+    def submit(self, fn: Callable[..., Any], *args: Any) -> None:
+        if self._open:
+            self._queue.put((fn, args))
+
+    def _run(self) -> None:
+        while (item := self._queue.get()) is not None:
+            _call(Timer(0, item[0], item[1]))
+
+    def close(self) -> None:
+        if self._open:
+            self._open = False
+            self._queue.put(None)
+            if self._thread is not threading.current_thread():
+                self._thread.join(timeout=2.0)
 
 
 class WallClock(Clock):
@@ -136,6 +193,9 @@ class WallClock(Clock):
             elif self._heap[0][1] == order:  # a new earliest call: wake the thread to re-arm
                 self._cv.notify()
         return timer
+
+    def lane(self, name: str) -> Lane:
+        return _ThreadLane(name)
 
     def pending(self) -> int:
         with self._cv:

@@ -105,13 +105,14 @@ class FaultEngine:
             self._install(list(rules), epoch_ns)
             self.version = 0
 
-    def update(self, ruleset: FaultRuleSet) -> bool:
-        """Install a newer rule set (older or equal versions are ignored); True if installed."""
+    def update(self, ruleset: FaultRuleSet, now_ns: int | None = None) -> bool:
+        """Install a newer rule set (older or equal versions are ignored); True if installed.
+        `now_ns`: the process's clock (the wall clock if not given)."""
         with self._lock:
             if ruleset.version <= self.version:
                 return False
             self.version = ruleset.version
-            self.installed_ns = time.time_ns()
+            self.installed_ns = time.time_ns() if now_ns is None else now_ns
             self.ruleset = ruleset
             self._install(ruleset.rules, ruleset.epoch_ns)
             return True

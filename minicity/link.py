@@ -476,7 +476,7 @@ class Link:
                 check_rule(rule)
             except ValueError as exc:
                 raise RejectedError(f"fault rule set v{ruleset.version}: {exc}") from None
-        if self.faults.update(ruleset):
+        if self.faults.update(ruleset, self.clock.now_ns()):
             log.info(
                 "%s: fault rules v%d (%d rules)", self.node, ruleset.version, len(ruleset.rules)
             )

@@ -19,7 +19,7 @@ import time
 from pathlib import Path
 
 from minicity.config import add_link_args, link_config
-from minicity.link import Link
+from minicity.link import Link, RawSubscription
 from minicity.mcaplog import McapLog
 from minicity.shell import setup_logging, stop_event
 from schemas.admin import LivelinessChange
@@ -33,19 +33,29 @@ class Recorder:
     """Records a link to one MCAP file; a context manager (closing twice is safe)."""
 
     def __init__(self, link: Link, path: str | Path, flush_s: float = 0.5,
-                 chunk_size: int = 1 << 20) -> None:
+                 chunk_size: int = 1 << 20, into: McapLog | None = None) -> None:
+        """`into`: write into this open log instead of a file of its own (a sim experiment's
+        runs, one network each, into one file); it stays open after `close`."""
         self.path = Path(path)
         self.errors = 0
         self._keys: Keys = link.keys
+        self._clock = link.clock
         self._flush_s = flush_s
-        self._log = McapLog(self.path, link.keys, chunk_size)
+        self._own_log = into is None
+        self._log = McapLog(self.path, link.keys, chunk_size) if into is None else into
         self._queue: queue.SimpleQueue[tuple[LivelinessChange, int]] = queue.SimpleQueue()
         self._closed = False
         self._stopping = threading.Event()
-        self._raw = link.subscribe_raw(link.keys.everything())
+        self._thread: threading.Thread | None = None
+        if link.transport.threaded:
+            self._raw: RawSubscription | None = link.subscribe_raw(link.keys.everything())
+            self._thread = threading.Thread(target=self._run, name="mcap-writer", daemon=True)
+        else:  # one thread already (sim): each sample written as it is delivered
+            self._raw = None
+            self._direct = link.transport.subscribe(link.keys.everything(), self._on_sample)
         self._alive = link.watch_alive(self._on_alive)
-        self._thread = threading.Thread(target=self._run, name="mcap-writer", daemon=True)
-        self._thread.start()
+        if self._thread is not None:
+            self._thread.start()
 
     def __enter__(self) -> Recorder:
         return self
@@ -62,12 +72,20 @@ class Recorder:
         return self._log.channels
 
     def _on_alive(self, kind: str, id: str, alive: bool) -> None:
-        now = time.time_ns()
+        now = self._clock.now_ns()
         key = self._keys.key(ALIVE, kind=kind, id=id)
-        self._queue.put((LivelinessChange(key, kind, id, alive, now), now))
+        change = LivelinessChange(key, kind, id, alive, now)
+        if self._thread is None:
+            self._log.write_liveliness(change, now)
+        else:
+            self._queue.put((change, now))
+
+    def _on_sample(self, key: str, payload: bytes) -> None:
+        self._write(key, payload, self._clock.now_ns())
 
     # The writer thread.
     def _run(self) -> None:
+        assert self._raw is not None
         next_flush = time.monotonic() + self._flush_s
         poll = self._raw.poll
         while not self._stopping.is_set():
@@ -106,13 +124,18 @@ class Recorder:
             return
         self._closed = True
         self._stopping.set()
-        self._thread.join()
+        if self._thread is not None:
+            self._thread.join()
         self._alive.close()
-        while (item := self._raw.poll()) is not None:
-            self._write(*item)
-        self._raw.close()
+        if self._raw is not None:
+            while (item := self._raw.poll()) is not None:
+                self._write(*item)
+            self._raw.close()
+        else:
+            self._direct.close()
         self._drain_liveliness()
-        self._log.close()
+        if self._own_log:
+            self._log.close()
 
 
 def configure(parser: argparse.ArgumentParser) -> None:

@@ -15,15 +15,17 @@ import json
 import logging
 import sys
 import threading
-import time
 from collections import deque
+from contextlib import ExitStack
 from dataclasses import dataclass
 from typing import Any
 
 import msgspec
 
+from minicity.clock import Timer
 from minicity.config import add_link_args, convert, link_config, load_file
 from minicity.errors import InputError
+from minicity.host import Host
 from minicity.link import Link, Publisher, put_burst
 from minicity.shell import setup_logging, stop_event
 from mocap_bridge.bridge import BridgeCore
@@ -115,6 +117,8 @@ class BridgeShell:
         self.cfg = cfg
         self.link = link
         self.source = source
+        self.clock = link.clock
+        self._now = link.clock.now_ns
         self.core = BridgeCore(cfg)
         self._pose: dict[str, Publisher[MocapPose]] = {}
         self._viz_pose: dict[str, Publisher[Any]] = {}
@@ -137,6 +141,8 @@ class BridgeShell:
         self._outgoing: deque[_Outgoing] = deque()  # prepared frames, in release order
         self._sent: deque[_Outgoing] = deque()  # sent frames, their bookkeeping to come
         self._quiet_ns = 0  # the poses sent last are delivered by then
+        self._next_health_ns = 0
+        self._timer: Timer | None = None
         self.last_health: MocapHealth | None = None
 
     def step(self, now_ns: int) -> int:
@@ -200,7 +206,7 @@ class BridgeShell:
         with the release; one sent late (a late wake-up), or not held (a real system's frame),
         is encoded now, stamped now."""
         pubs = self._pose
-        sent_ns = time.time_ns()
+        sent_ns = self._now()
         if out.held and sent_ns - out.release_ns <= _RESTAMP_NS:
             burst = [(pubs[obs.body], payload) for obs, _, payload in out.poses]
         else:
@@ -211,7 +217,7 @@ class BridgeShell:
         put_burst(burst)
         out.sent_ns = now_ns
         self._sent.append(out)
-        self._quiet_ns = time.time_ns() + _DELIVERY_NS
+        self._quiet_ns = self._now() + _DELIVERY_NS
         return len(out.poses)
 
     def _after_sending(self) -> None:
@@ -249,14 +255,24 @@ class BridgeShell:
         self.last_health = msg
         return msg
 
+    def _health_due(self, now_ns: int) -> None:
+        if now_ns >= self.quiet_from(self._next_health_ns):
+            self.publish_health()
+            self._next_health_ns += self._health_period_ns
+            if self._next_health_ns < now_ns:  # fell behind: no burst of catch-up reports
+                self._next_health_ns = now_ns + self._health_period_ns
+
     def run(self, stop: threading.Event, duration_s: float) -> None:
-        end_ns = time.time_ns() + round(duration_s * 1e9) if duration_s > 0 else 0
-        next_health = time.time_ns()
+        """The wall clock's driver (`hil`): wait on the source for its data or the next event,
+        awake (spinning) for the last `_SPIN_NS` before a release, then step."""
+        now = self._now()
+        end_ns = now + round(duration_s * 1e9) if duration_s > 0 else 0
+        self._next_health_ns = now
         while not stop.is_set():
-            now = time.time_ns()
+            now = self._now()
             if end_ns and now >= end_ns:
                 break
-            deadline = min(now + _IDLE_NS, self.quiet_from(next_health))
+            deadline = min(now + _IDLE_NS, self.quiet_from(self._next_health_ns))
             due = self.next_event_ns()
             if due is not None:
                 deadline = min(deadline, due)
@@ -265,18 +281,33 @@ class BridgeShell:
             release = self._outgoing[0].release_ns if self._outgoing else None
             if deadline == release:
                 self.source.wait(deadline - _SPIN_NS)
-                if deadline - time.time_ns() <= _SPIN_NS:  # not woken early for data
-                    while time.time_ns() < deadline:
+                if deadline - self._now() <= _SPIN_NS:  # not woken early for data
+                    while self._now() < deadline:
                         pass
             else:
                 self.source.wait(deadline)
-            now = time.time_ns()
+            now = self._now()
             self.step(now)
-            if now >= self.quiet_from(next_health):
-                self.publish_health()
-                next_health += self._health_period_ns
-                if next_health < now:  # fell behind: no burst of catch-up reports
-                    next_health = now + self._health_period_ns
+            self._health_due(now)
+
+    def start(self) -> None:
+        """The clock's driver (`sim`, where the source is timed only, as an emulated camera
+        is): a call at each event the source, the releases and the health report have due."""
+        self._next_health_ns = self._now()
+        self._wake()
+
+    def stop(self) -> None:
+        if self._timer is not None:
+            self._timer.cancel()
+
+    def _wake(self) -> None:
+        now = self._now()
+        self.step(now)
+        self._health_due(now)
+        due = self.quiet_from(self._next_health_ns)
+        if (event := self.next_event_ns()) is not None:
+            due = min(due, event)
+        self._timer = self.clock.call_at(max(due, now + 1), self._wake)
 
     def summary(self) -> dict[str, Any]:
         msg = self.publish_health()
@@ -306,3 +337,18 @@ def run(args: argparse.Namespace) -> int:
         sys.stdout.write(json.dumps(shell.summary()) + "\n")
         sys.stdout.flush()
     return 0
+
+
+def start(args: argparse.Namespace, host: Host, stack: ExitStack) -> BridgeShell:
+    """The bridge on the host's clock (`sim`): an emulated source only, timed by the clock."""
+    cfg = load_config(args)
+    if cfg.source != "emulated":
+        raise InputError(args.config, "source", f"{cfg.source!r} needs a real capture system: "
+                         "only `emulated` runs on a virtual clock")
+    link = stack.enter_context(host.link(link_config(args), "mocap", args.id))
+    source = stack.enter_context(open_source(cfg, link))
+    shell = BridgeShell(cfg, link, source)
+    link.ready()
+    shell.start()
+    stack.callback(shell.stop)
+    return shell

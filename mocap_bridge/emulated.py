@@ -18,7 +18,6 @@ than the truth timeout, or in the future.
 from __future__ import annotations
 
 import logging
-import time
 from typing import TYPE_CHECKING, ClassVar
 
 import msgspec
@@ -59,7 +58,7 @@ class EmulatedSource(PoseSource):
         self._max_bytes = link.config.max_payload_bytes
         self._body_of = {link.keys.key(TRUTH, body=b): b for b in bodies}
         period_ns = round(1e9 / cfg.rate_hz)
-        start = -(-time.time_ns() // period_ns) * period_ns  # the next grid point of Unix time
+        start = -(-link.clock.now_ns() // period_ns) * period_ns  # the next grid point
         self.camera = EmulatedCamera(bodies, cfg.rate_hz, cfg.emulation, start)
         self._raw = link.subscribe_raw(link.keys.expr(TRUTH))
 

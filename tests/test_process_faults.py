@@ -90,9 +90,3 @@ def test_bad_fault_entries_are_one_line_and_exit_2(tmp_path, fault, needle):
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and needle in lines[0], r.stderr
-
-
-def test_sim_refuses_process_faults(tmp_path):
-    r, _ = run(tmp_path, "faults:\n  - {at_s: 1, process: mocap, action: kill}\n",
-               "--mode", "sim")
-    assert r.returncode == 2 and "--mode sim has no processes to fault" in r.stderr

@@ -28,6 +28,7 @@ from mainframe.roadmap import RoadMap
 from minicity.clock import Clock, Timer
 from minicity.config import add_link_args, link_config
 from minicity.errors import InputError
+from minicity.host import Host
 from minicity.link import Link, Publisher
 from minicity.shell import setup_logging, stop_event
 from minicity.stats import percentile
@@ -228,21 +229,25 @@ class AgentShell:
         }
 
 
-def run(args: argparse.Namespace) -> int:
-    setup_logging()
+def check(args: argparse.Namespace) -> None:
     if not 1.0 <= args.rate <= 200.0:
         raise InputError("--rate", "", f"must be within 1–200 Hz, got {args.rate}")
     cars = car_ids(args.car)
     if len(cars) > 1 and (args.body or args.station or args.can_interface or args.can_channel):
         raise InputError("--car", "", "several cars in one process take no --body, --station "
                          "or CAN options (each car gets its own emulated bus)")
-    road = load_map(args.map)
+
+
+def run(args: argparse.Namespace) -> int:
+    setup_logging()
+    check(args)
     stop = stop_event()
     with ExitStack() as stack:
-        shells = [_start(stack, road, car, args) for car in cars]
+        shells = start(args, Host(), stack)
         for s in shells:
             s.on_failure = lambda _exc: stop.set()
-            s.start()
+            if s.failure is not None:  # before it was told whom to tell
+                stop.set()
         stop.wait()
         for s in shells:
             s.stop()
@@ -254,19 +259,32 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _start(stack: ExitStack, road: RoadMap, car: str, args: argparse.Namespace) -> AgentShell:
+def start(args: argparse.Namespace, host: Host, stack: ExitStack) -> list[AgentShell]:
+    """Every car's agent of `args`, stepping until `stack` closes."""
+    check(args)
+    road = load_map(args.map)
+    shells = [_start(stack, host, road, car, args) for car in car_ids(args.car)]
+    for s in shells:
+        s.start()
+        stack.callback(s.stop)
+    return shells
+
+
+def _start(stack: ExitStack, host: Host, road: RoadMap, car: str,
+           args: argparse.Namespace) -> AgentShell:
     """One car's agent: its bus, its link, its subscriptions; closed by `stack`."""
     core = AgentCore(road, car, AgentParams(station=args.station))
-    bus = stack.enter_context(open_car_bus(car, args.can_interface, args.can_channel))
+    bus = stack.enter_context(host.can_bus(
+        args.can_channel or f"car{car}",
+        lambda: open_car_bus(car, args.can_interface, args.can_channel)))
     body = args.body or f"car{car}"
     # Every pose is taken, although the loop steps on every other one at 50 Hz: Zenoh's
     # downsampling keeps a pose by the time since the last one it kept, not since the loop's
     # last step, and would at times leave a period without one (measured: deadline_hit 0.96
     # → 0.84 at 15 cars).
-    link = stack.enter_context(Link(link_config(args), "agent", car))
+    link = stack.enter_context(host.link(link_config(args), "agent", car))
     shell = AgentShell(core, link, bus, args.vesc_id, args.rate)
-    notifier = can.Notifier(bus, [shell.on_frame], timeout=0.1)
-    stack.callback(notifier.stop)
+    host.listen(bus, shell.on_frame, stack)
     link.subscribe(MOCAP, shell.on_pose, body=body)
     link.subscribe(REFERENCE, shell.on_reference, car=car)
     link.subscribe(MANUAL, shell.on_manual, car=car)

@@ -10,26 +10,27 @@ recorder. It listens to nothing on Zenoh: it is hardware.
 from __future__ import annotations
 
 import argparse
-import functools
 import logging
 import math
 import random
 import threading
-import time
+from contextlib import ExitStack
 
 import can
 
 from mainframe.mapfile import load_map
 from mainframe.roadmap import RoadMap
+from minicity.clock import NS, Clock, Timer
 from minicity.config import add_link_args, link_config
 from minicity.errors import InputError
-from minicity.link import Link, Publisher
+from minicity.host import Host
+from minicity.link import Publisher
 from minicity.shell import setup_logging, stop_event
 from schemas.keys import TRUTH
 from schemas.vehicle import TruthPose
 from vehicle_agent.body import Body, BodyParams
 from vehicle_agent.bus import open_car_bus
-from vehicle_agent.fleet import car_ids, run_each
+from vehicle_agent.fleet import car_ids
 from vehicle_agent.hardware import TRUTH_HZ, HardwareParams, VirtualCar
 from vehicle_agent.motor import Motor
 
@@ -90,23 +91,34 @@ def placements(args: argparse.Namespace) -> list[tuple[str, str | None, float]]:
     return list(zip(cars, paths, arcs, strict=True))
 
 
-def run(args: argparse.Namespace) -> int:
-    setup_logging()
+def check(args: argparse.Namespace) -> None:
     if args.physics_hz < 200:
         raise InputError("--physics-hz", "", f"must be ≥ 200, got {args.physics_hz}")
     if not 0 < args.truth_hz <= args.physics_hz:
         raise InputError("--truth-hz", "", f"must be > 0 and ≤ --physics-hz, got {args.truth_hz}")
-    road = load_map(args.map) if args.map else None
-    cars = [(car, start_pose(args, road, path, s)) for car, path, s in placements(args)]
+
+
+def run(args: argparse.Namespace) -> int:
+    setup_logging()
+    check(args)
     stop = stop_event()
-    run_each([functools.partial(_run_car, car, pose, i, args, stop)
-              for i, (car, pose) in enumerate(cars)], stop)
+    with ExitStack() as stack:
+        start(args, Host(), stack)
+        stop.wait()
     return 0
 
 
-def _run_car(car_id: str, pose: tuple[float, float, float], i: int,
-             args: argparse.Namespace, stop: threading.Event) -> None:
-    """One car's hardware until `stop`: its bus, its link, its physics loop."""
+def start(args: argparse.Namespace, host: Host, stack: ExitStack) -> list[EmulatorShell]:
+    """Every car's hardware of `args`, running until `stack` closes."""
+    check(args)
+    road = load_map(args.map) if args.map else None
+    cars = [(car, start_pose(args, road, path, s)) for car, path, s in placements(args)]
+    return [_start_car(stack, host, car, pose, i, args) for i, (car, pose) in enumerate(cars)]
+
+
+def _start_car(stack: ExitStack, host: Host, car_id: str, pose: tuple[float, float, float],
+               i: int, args: argparse.Namespace) -> EmulatorShell:
+    """One car's hardware: its bus, its link, its physics on the clock."""
     x, y, yaw = pose
     body_name = args.body or f"car{car_id}"
     bp = BodyParams()
@@ -117,38 +129,66 @@ def _run_car(car_id: str, pose: tuple[float, float, float], i: int,
         motor=Motor(),
         body=Body(bp, x=x, y=y, yaw=yaw, rng=random.Random(args.seed + i)),
     )
-    with open_car_bus(car_id, args.can_interface, args.can_channel) as bus, \
-            Link(link_config(args), "emulator", car_id) as link:
-        truth = link.publisher(TRUTH, body=body_name)
-        link.ready()
-        log.info("car %s hardware on %s, truth on %s", car_id, bus.channel_info, truth.key)
-        _loop(car, bus, truth, body_name, args, stop)
-        log.info("car %s: %d frames taken, %d rejected", car_id, car.received, car.rejected)
+    bus = stack.enter_context(host.can_bus(
+        args.can_channel or f"car{car_id}",
+        lambda: open_car_bus(car_id, args.can_interface, args.can_channel)))
+    link = stack.enter_context(host.link(link_config(args), "emulator", car_id))
+    shell = EmulatorShell(car, bus, link.publisher(TRUTH, body=body_name), body_name,
+                          link.clock, args.physics_hz, args.truth_hz)
+    host.listen(bus, shell.on_frame, stack)
+    shell.start()
+    stack.callback(shell.stop)
+    link.ready()
+    log.info("car %s hardware on %s, truth on %s", car_id, bus.channel_info, shell.truth.key)
+    stack.callback(lambda: log.info("car %s: %d frames taken, %d rejected", car_id,
+                                    car.received, car.rejected))
+    return shell
 
 
-def _loop(car: VirtualCar, bus: can.BusABC, truth: Publisher[TruthPose], body_name: str,
-          args: argparse.Namespace, stop: threading.Event) -> None:
-    """Wake at the truth rate to publish the body's pose; between wake-ups, wait on the bus.
-    The physics is integrated up to each frame's arrival before the frame is applied, so a
-    command acts from the moment it arrives, whatever the truth rate."""
-    dt = 1.0 / args.physics_hz
-    period = 1.0 / args.truth_hz
-    next_tick = time.monotonic()
-    car.advance(next_tick, dt)
-    while not stop.is_set():
-        now = time.monotonic()
-        for frame in car.advance(now, dt):
-            bus.send(frame)
-        b = car.body
-        truth.put(TruthPose(truth.header(), body_name, b.x, b.y, b.yaw, v=b.v))
-        next_tick += period
-        if next_tick < time.monotonic() - 0.1:  # far behind (machine stalled): skip ahead
-            next_tick = time.monotonic()
-        while (wait := next_tick - time.monotonic()) > 0:
-            msg = bus.recv(wait)
-            if msg is not None:
-                now = time.monotonic()
-                for frame in car.advance(now, dt):
-                    bus.send(frame)
-                for reply in car.receive(msg, now):
-                    bus.send(reply)
+class EmulatorShell:
+    """The car's hardware on the clock: the physics is integrated up to each frame's arrival
+    before the frame is applied (a command acts from the moment it arrives), and up to each
+    truth tick, when the body's pose goes out."""
+
+    def __init__(self, car: VirtualCar, bus: can.BusABC, truth: Publisher[TruthPose],
+                 body_name: str, clock: Clock, physics_hz: float, truth_hz: float) -> None:
+        self.car = car
+        self.bus = bus
+        self.truth = truth
+        self.body_name = body_name
+        self.clock = clock
+        self.dt = 1.0 / physics_hz
+        self.period_ns = round(NS / truth_hz)
+        self.lock = threading.Lock()  # the frames' thread and the clock's
+        self._timer: Timer | None = None
+
+    def start(self) -> None:
+        with self.lock:
+            self.car.advance(self.clock.now_ns() / NS, self.dt)
+        self._timer = self.clock.every(self.period_ns, self._tick, first_ns=self.clock.now_ns())
+
+    def stop(self) -> None:
+        if self._timer is not None:
+            self._timer.cancel()
+
+    def on_frame(self, msg: can.Message) -> None:
+        with self.lock:
+            now = self.clock.now_ns() / NS
+            out = self.car.advance(now, self.dt)
+            out += self.car.receive(msg, now)
+        self._send(out)
+
+    def _tick(self) -> None:
+        with self.lock:
+            out = self.car.advance(self.clock.now_ns() / NS, self.dt)
+            b = self.car.body
+            pose = TruthPose(self.truth.header(), self.body_name, b.x, b.y, b.yaw, v=b.v)
+        self._send(out)
+        self.truth.put(pose)
+
+    def _send(self, frames: list[can.Message]) -> None:
+        for frame in frames:
+            try:
+                self.bus.send(frame)
+            except can.CanError as exc:
+                log.warning("CAN send failed: %s", exc)

@@ -20,14 +20,16 @@ import logging
 import math
 import select
 import threading
-import time
+from contextlib import ExitStack
 from typing import Any
 
 from drones.agent.core import AerialCore, AgentParams
 from drones.agent.mavlink import AgentMavlink
 from drones.mavlink_udp import MavlinkUdp, default_endpoint, parse_endpoint
+from minicity.clock import Timer
 from minicity.config import add_link_args, link_config
 from minicity.errors import InputError
+from minicity.host import Host
 from minicity.link import Link, Subscription
 from minicity.shell import setup_logging, stop_event
 from schemas.aerial import CommandResult, DroneCommand, DroneStatus
@@ -111,7 +113,11 @@ class AgentShell:
         self.udp = udp
         self.link = link
         self.period_ns = int(NS / rate_hz)
+        self.clock = link.clock
         self.lock = threading.Lock()
+        self._next_beat = self._next_status = 0
+        self._was_ok = False
+        self._timer: Timer | None = None
         drone = core.p.drone
         self.results = link.publisher(DRONE_RESULT, drone=drone)
         self.status = link.publisher(DRONE_STATUS, drone=drone)
@@ -120,7 +126,7 @@ class AgentShell:
 
     # Zenoh callbacks
     def on_command(self, cmd: DroneCommand) -> None:
-        now = time.time_ns()
+        now = self.clock.now_ns()
         with self.lock:
             self.core.on_command(cmd, now)
             self._flush(now)
@@ -149,41 +155,59 @@ class AgentShell:
                      f" ({r.reason})" if r.reason else "")
 
     # the loop
+    def on_readable(self) -> None:
+        """What the autopilot sent, into the core, and what the core says at once."""
+        now = self.clock.now_ns()
+        msgs = self.udp.receive(now)
+        with self.lock:
+            for msg, _addr in msgs:
+                self.bridge.receive(msg, now)
+            self._flush(now)
+
+    def tick(self) -> None:
+        """One step of the core: heartbeat at 1 Hz, the core's actions, status at 10 Hz."""
+        now = self.clock.now_ns()
+        if now >= self._next_beat:
+            self._next_beat = now + HEARTBEAT_PERIOD_NS
+            self.udp.send(self.bridge.heartbeat())
+        with self.lock:
+            self.core.step(now)
+            self._flush(now)
+            if self.core.link_ok != self._was_ok:
+                self._was_ok = self.core.link_ok
+                (log.info if self._was_ok else log.warning)(
+                    "drone %s: autopilot link %s", self.core.p.drone,
+                    "up" if self._was_ok else "lost")
+                if self._was_ok and self.origin is not None:
+                    self.udp.send(self.bridge.origin(*self.origin, now))
+            wanted = self.core.wanted_bodies()
+        self._sync_bodies(wanted)
+        if now >= self._next_status:
+            self._next_status = now + STATUS_PERIOD_NS
+            self.status.put(self._status(now))
+
+    def start(self) -> None:
+        """On the clock (sim): a step every period, datagrams as they arrive."""
+        self.udp.sock.on_readable = self.on_readable
+        self._timer = self.clock.every(self.period_ns, self.tick, first_ns=self.clock.now_ns())
+
+    def stop(self) -> None:
+        if self._timer is not None:
+            self._timer.cancel()
+
     def run(self, stop: threading.Event) -> None:
-        next_tick = next_beat = next_status = time.time_ns()
-        was_ok = False
+        """The wall clock's driver (hil): sleep in `select` on the socket until the next step."""
+        next_tick = self.clock.now_ns()
         while not stop.is_set():
-            wait = (next_tick - time.time_ns()) / NS
+            wait = (next_tick - self.clock.now_ns()) / NS
             if wait > 0 and select.select([self.udp], [], [], wait)[0]:
-                now = time.time_ns()
-                msgs = self.udp.receive(now)
-                with self.lock:
-                    for msg, _addr in msgs:
-                        self.bridge.receive(msg, now)
-                    self._flush(now)
+                self.on_readable()
                 continue
-            now = time.time_ns()
+            now = self.clock.now_ns()
             next_tick += self.period_ns
             if now - next_tick > 10 * self.period_ns:  # far behind: skip ahead
                 next_tick = now + self.period_ns
-            if now >= next_beat:
-                next_beat = now + HEARTBEAT_PERIOD_NS
-                self.udp.send(self.bridge.heartbeat())
-            with self.lock:
-                self.core.step(now)
-                self._flush(now)
-                if self.core.link_ok != was_ok:
-                    was_ok = self.core.link_ok
-                    (log.info if was_ok else log.warning)(
-                        "drone %s: autopilot link %s", self.core.p.drone,
-                        "up" if was_ok else "lost")
-                    if was_ok and self.origin is not None:
-                        self.udp.send(self.bridge.origin(*self.origin, now))
-                wanted = self.core.wanted_bodies()
-            self._sync_bodies(wanted)
-            if now >= next_status:
-                next_status = now + STATUS_PERIOD_NS
-                self.status.put(self._status(now))
+            self.tick()
 
     def _sync_bodies(self, wanted: set[str]) -> None:
         """Subscribe to the bodies a command tracks, and only while it does."""
@@ -209,8 +233,7 @@ class AgentShell:
                 "refused": c.refused, "link_losses": c.link_losses, "stray_acks": c.stray_acks}
 
 
-def run(args: argparse.Namespace) -> int:
-    setup_logging()
+def _shell(args: argparse.Namespace, host: Host, stack: ExitStack) -> AgentShell:
     target = _check(args)
     origin = _origin(args.origin)
     try:
@@ -226,21 +249,39 @@ def run(args: argparse.Namespace) -> int:
                          telemetry_hz=args.telemetry_hz, max_height=args.max_height)
     core = AerialCore(params)
     bridge = AgentMavlink(core, target, args.target_component, args.vision_hz)
-    stop = stop_event()
+    link = stack.enter_context(host.link(link_config(args), "aerial", args.drone))
     try:
-        udp = MavlinkUdp(endpoint, args.source_system, args.source_component)
+        udp = stack.enter_context(MavlinkUdp(endpoint, args.source_system,
+                                             args.source_component,
+                                             sock=host.datagram_socket(), clock=link.clock))
     except OSError as exc:
         raise InputError("--mavlink", "", f"cannot open {endpoint}: {exc}") from None
-    with udp, Link(link_config(args), "aerial", args.drone) as link:
-        shell = AgentShell(core, bridge, udp, link, args.rate, origin)
-        link.subscribe(MOCAP, shell.on_own_pose, body=params.body_name)
-        shell.commands = link.subscribe(DRONE_COMMAND, shell.on_command, drone=args.drone)
-        link.ready()
-        host, port = udp.local_address
-        log.info("drone %s: %s, MAVLink %s (local %s:%d), autopilot %d/%d", args.drone,
-                 link.node, endpoint, host, port, target, args.target_component)
-        print(json.dumps({"ready": link.node, "mavlink": str(endpoint),
+    shell = AgentShell(core, bridge, udp, link, args.rate, origin)
+    link.subscribe(MOCAP, shell.on_own_pose, body=params.body_name)
+    shell.commands = link.subscribe(DRONE_COMMAND, shell.on_command, drone=args.drone)
+    link.ready()
+    host_, port = udp.local_address
+    log.info("drone %s: %s, MAVLink %s (local %s:%d), autopilot %d/%d", args.drone,
+             link.node, endpoint, host_, port, target, args.target_component)
+    return shell
+
+
+def run(args: argparse.Namespace) -> int:
+    setup_logging()
+    stop = stop_event()
+    with ExitStack() as stack:
+        shell = _shell(args, Host(), stack)
+        host, port = shell.udp.local_address
+        print(json.dumps({"ready": shell.link.node, "mavlink": str(shell.udp.endpoint),
                           "local": f"{host}:{port}"}), flush=True)
         shell.run(stop)
         print(json.dumps(shell.summary()), flush=True)
     return 0
+
+
+def start(args: argparse.Namespace, host: Host, stack: ExitStack) -> AgentShell:
+    """The aerial agent on the host's clock (sim)."""
+    shell = _shell(args, host, stack)
+    shell.start()
+    stack.callback(shell.stop)
+    return shell

@@ -21,16 +21,20 @@ import random
 import select
 import threading
 import time
+from contextlib import ExitStack
+from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from drones.emulator.autopilot import Autopilot, AutopilotParams
 from drones.emulator.dynamics import Drone, DroneParams
 from drones.emulator.vehicle import VehicleMavlink
-from drones.mavlink_udp import MavlinkUdp, default_endpoint, parse_endpoint
+from drones.mavlink_udp import Endpoint, MavlinkUdp, default_endpoint, parse_endpoint
+from minicity.clock import Clock, Timer
 from minicity.config import add_link_args, link_config
 from minicity.errors import InputError
-from minicity.link import Link, Publisher
+from minicity.host import Host
+from minicity.link import Publisher
 from minicity.shell import setup_logging, stop_event
 from schemas.keys import TRUTH
 from schemas.vehicle import TruthPose
@@ -80,9 +84,7 @@ def _check(args: argparse.Namespace) -> None:
         raise InputError("--battery", "", "must be 0–100")
 
 
-def run(args: argparse.Namespace) -> int:
-    setup_logging()
-    _check(args)
+def _endpoint(args: argparse.Namespace) -> Endpoint:
     try:
         endpoint = parse_endpoint(args.mavlink) if args.mavlink else default_endpoint(
             "udpin", args.drone)
@@ -90,6 +92,84 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--mavlink", "", str(exc)) from None
     if endpoint.mode != "udpin":
         raise InputError("--mavlink", "", "a vehicle listens: use udpin:HOST:PORT")
+    return endpoint
+
+
+class DroneShell:
+    """The autopilot and airframe between the MAVLink socket and the link: `on_readable` takes
+    what arrived (and answers at once), `tick` steps the physics one period."""
+
+    def __init__(self, vehicle: VehicleMavlink, udp: MavlinkUdp, truth: Publisher[TruthPose],
+                 body: str, clock: Clock, physics_hz: float, truth_hz: float) -> None:
+        self.vehicle = vehicle
+        self.udp = udp
+        self.truth = truth
+        self.body = body
+        self.clock = clock
+        self.dt = 1.0 / physics_hz
+        self.period_ns = round(NS / physics_hz)
+        self.truth_every = max(1, round(physics_hz / truth_hz))
+        self._ticks = 0
+        self._timer: Timer | None = None
+
+    def on_readable(self) -> None:
+        now = self.clock.now_ns()
+        for msg, _addr in self.udp.receive(now):
+            self.vehicle.receive(msg, now)
+        self._send(now)  # acknowledge at once, not at the next tick
+
+    def tick(self) -> None:
+        now = self.clock.now_ns()
+        self.vehicle.ap.step(self.dt, now)
+        self._send(now)
+        if self._ticks % self.truth_every == 0:
+            x, y, z, yaw, v = self.vehicle.truth()
+            self.truth.put(TruthPose(self.truth.header(now), self.body, x, y, yaw, v=v, z=z))
+        self._ticks += 1
+
+    def start(self) -> None:
+        """On the clock (sim): a tick every period, datagrams as they arrive."""
+        self.udp.sock.on_readable = self.on_readable
+        self._timer = self.clock.every(self.period_ns, self.tick, first_ns=self.clock.now_ns())
+
+    def stop(self) -> None:
+        if self._timer is not None:
+            self._timer.cancel()
+
+    def run(self, stop: threading.Event) -> None:
+        """The wall clock's driver (hil): sleep in `select` on the socket until the next tick."""
+        next_tick = time.monotonic()
+        while not stop.is_set():
+            wait = next_tick - time.monotonic()
+            if wait > 0:
+                if select.select([self.udp], [], [], wait)[0]:
+                    self.on_readable()
+                continue
+            self.tick()
+            next_tick += self.dt
+            if time.monotonic() - next_tick > 0.1:  # far behind (machine stalled): skip ahead
+                next_tick = time.monotonic()
+
+    def _send(self, now: int) -> None:
+        msgs = self.vehicle.outgoing(now)
+        for msg in msgs:
+            if msg.get_msgId() == mav.MAVLINK_MSG_ID_STATUSTEXT:
+                log.info("drone %d: %s", self.vehicle.ap.sysid, msg.text)
+        self.udp.send(*msgs)
+
+    def summary(self) -> dict[str, Any]:
+        v = self.vehicle
+        out = {"drone": v.ap.sysid, "mavlink": self.udp.counters(), **v.counters,
+               "autopilot": v.ap.counters, "hard_landings": v.ap.drone.hard_landings,
+               "battery_pct": v.ap.battery_pct()}
+        if v.setpoints.enabled:
+            out["setpoints"] = v.setpoints.rows
+        return out
+
+
+def _shell(args: argparse.Namespace, host: Host, stack: ExitStack) -> DroneShell:
+    _check(args)
+    endpoint = _endpoint(args)
     body = args.body or f"drone{args.drone}"
     gust = DroneParams().gust_accel * args.gusts
     drone = Drone(DroneParams(gust_accel=gust), x=args.x, y=args.y,
@@ -100,57 +180,34 @@ def run(args: argparse.Namespace) -> int:
                              disarm_delay_s=args.disarm_delay)
     vehicle = VehicleMavlink(Autopilot(params, drone, args.drone))
     vehicle.setpoints.enabled = args.log_setpoints
-    stop = stop_event()
+    link = stack.enter_context(host.link(link_config(args), "emulator", body))
     try:
-        udp = MavlinkUdp(endpoint, args.drone, 1)
+        udp = stack.enter_context(MavlinkUdp(endpoint, args.drone, 1,
+                                             sock=host.datagram_socket(), clock=link.clock))
     except OSError as exc:
         raise InputError("--mavlink", "", f"cannot bind {endpoint}: {exc}") from None
-    with udp, Link(link_config(args), "emulator", body) as link:
-        truth = link.publisher(TRUTH, body=body)
-        link.ready()
-        log.info("drone %d: MAVLink on %s, truth on %s", args.drone, endpoint, truth.key)
-        print(json.dumps({"ready": link.node, "mavlink": str(endpoint)}), flush=True)
-        _loop(vehicle, udp, truth, body, args, stop)
-        summary = {"drone": args.drone, "mavlink": udp.counters(), **vehicle.counters,
-                   "autopilot": vehicle.ap.counters, "hard_landings": drone.hard_landings,
-                   "battery_pct": vehicle.ap.battery_pct()}
-        if args.log_setpoints:
-            summary["setpoints"] = vehicle.setpoints.rows
-        print(json.dumps(summary), flush=True)
+    shell = DroneShell(vehicle, udp, link.publisher(TRUTH, body=body), body, link.clock,
+                       args.physics_hz, args.truth_hz)
+    link.ready()
+    log.info("drone %d: MAVLink on %s, truth on %s", args.drone, endpoint, shell.truth.key)
+    return shell
+
+
+def run(args: argparse.Namespace) -> int:
+    setup_logging()
+    stop = stop_event()
+    with ExitStack() as stack:
+        shell = _shell(args, Host(), stack)
+        print(json.dumps({"ready": f"emulator/{shell.body}", "mavlink": str(shell.udp.endpoint)}),
+              flush=True)
+        shell.run(stop)
+        print(json.dumps(shell.summary()), flush=True)
     return 0
 
 
-def _loop(vehicle: VehicleMavlink, udp: MavlinkUdp, truth: Publisher[TruthPose], body: str,
-          args: argparse.Namespace, stop: threading.Event) -> None:
-    dt = 1.0 / args.physics_hz
-    truth_every = max(1, round(args.physics_hz / args.truth_hz))
-    tick = 0
-    next_tick = time.monotonic()
-    while not stop.is_set():
-        wait = next_tick - time.monotonic()
-        if wait > 0:
-            ready, _, _ = select.select([udp], [], [], wait)
-            if ready:
-                now = time.time_ns()
-                for msg, _addr in udp.receive(now):
-                    vehicle.receive(msg, now)
-                _send(vehicle, udp, now)  # acknowledge at once, not at the next tick
-                continue
-        now = time.time_ns()
-        vehicle.ap.step(dt, now)
-        _send(vehicle, udp, now)
-        if tick % truth_every == 0:
-            x, y, z, yaw, v = vehicle.truth()
-            truth.put(TruthPose(truth.header(now), body, x, y, yaw, v=v, z=z))
-        tick += 1
-        next_tick += dt
-        if time.monotonic() - next_tick > 0.1:  # far behind (machine stalled): skip ahead
-            next_tick = time.monotonic()
-
-
-def _send(vehicle: VehicleMavlink, udp: MavlinkUdp, now: int) -> None:
-    msgs = vehicle.outgoing(now)
-    for msg in msgs:
-        if msg.get_msgId() == mav.MAVLINK_MSG_ID_STATUSTEXT:
-            log.info("drone %d: %s", vehicle.ap.sysid, msg.text)
-    udp.send(*msgs)
+def start(args: argparse.Namespace, host: Host, stack: ExitStack) -> DroneShell:
+    """The drone on the host's clock (sim)."""
+    shell = _shell(args, host, stack)
+    shell.start()
+    stack.callback(shell.stop)
+    return shell

@@ -26,6 +26,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "mocap": ("lab.bench.mocap", "mocap bridge latency, rate and CPU with 60 bodies"),
     "aerial": ("lab.bench.aerial", "Zenoh command → MAVLink setpoint latency, N drones"),
     "fleet": ("lab.bench.fleet", "50 cars + 10 drones in real time: deadlines, mocap, log"),
+    "sim": ("lab.bench.sim", "the lab's full size in sim: real-time factor, CPU per car"),
     "host": ("lab.bench.host", "what this machine charges for waking a process"),
 }
 

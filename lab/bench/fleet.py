@@ -48,9 +48,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", help="keep the run here (default: a temporary directory)")
 
 
-def city(n_cars: int, n_drones: int, seconds: float, where: Path) -> Path:
+def city(n_cars: int, n_drones: int, seconds: float, where: Path, humans: int = 0) -> Path:
     """Write the fleet's map and scenario: merges side by side, 4 m apart, six cars each
-    (three on the main road, three on the ramp), drones at depots beside them."""
+    (three on the main road, three on the ramp), drones at depots beside them; `humans` of
+    the cars, the first on a main road of merge after merge, driven by scripted humans."""
     merges = math.ceil(n_cars / CARS_PER_MERGE)
     segments: dict[str, Any] = {}
     paths: dict[str, Any] = {}
@@ -80,6 +81,10 @@ def city(n_cars: int, n_drones: int, seconds: float, where: Path) -> Path:
         vehicles.append({"id": str(i + 1), "path": f"{'ramp' if ramp else 'main'}{m}",
                          "release_s": 3.0 * (j % 3) + (0.5 if ramp else 0.0) + 0.2 * m,
                          "entry_speed": 0.3})
+    main_road = [m * CARS_PER_MERGE + j for j in range(CARS_PER_MERGE // 2)
+                 for m in range(merges)]  # the first car of each main road, the second, …
+    for i in [i for i in main_road if i < n_cars][:humans]:
+        vehicles[i]["human"] = True
     drones = [{"id": str(d + 1), "x": -9.0, "y": 4.0 * d + 1.0} for d in range(n_drones)]
     scenario = where / "fleet.yaml"
     scenario.write_text(json.dumps({

@@ -1,0 +1,82 @@
+"""`minicity bench sim --cars 50 --drones 10 [--humans 2] --json`: the lab's full size in sim.
+
+The generated city of `bench fleet`, run in `--mode sim`: every process's shell in this one
+process on the virtual clock, for `--seconds` of simulated time. Keys (contract):
+- `sim_s`: simulated seconds (the processes' start to the run's end); `wall_s`: what they
+  took; `realtime_factor` = sim_s / wall_s;
+- `cpu_s_per_car_s`: this process's CPU seconds per car per simulated second;
+- `collisions`: from the run's log, as results.json counts them;
+- `deadline_hit`: the agents' control periods on time (virtual time), over every car;
+- `cars`, `drones`, `humans`: what ran.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import time
+from pathlib import Path
+
+from lab.bench import emit
+from lab.bench.fleet import city
+from lab.runner import run_sim
+from mainframe.results import compute, read_log
+from mainframe.scenario import load_scenario
+from minicity.errors import InputError
+from vehicle_agent.agent_cli import AgentShell
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--cars", type=int, default=50)
+    parser.add_argument("--drones", type=int, default=10)
+    parser.add_argument("--humans", type=int, default=0,
+                        help="of the cars, this many driven by scripted humans")
+    parser.add_argument("--seconds", type=float, default=60.0, help="the run's duration")
+    parser.add_argument("--out", help="keep the run here (default: a temporary directory)")
+
+
+def check(args: argparse.Namespace) -> None:
+    if args.cars < 1:
+        raise InputError("--cars", "", f"must be ≥ 1, got {args.cars}")
+    if args.drones < 0:
+        raise InputError("--drones", "", f"must be ≥ 0, got {args.drones}")
+    if not 0 <= args.humans <= args.cars:
+        raise InputError("--humans", "", f"must be within 0–{args.cars}, got {args.humans}")
+    if not 1.0 <= args.seconds <= 3600.0:
+        raise InputError("--seconds", "", f"must be within 1–3600, got {args.seconds}")
+
+
+def run(args: argparse.Namespace) -> int:
+    check(args)
+    with tempfile.TemporaryDirectory(prefix="minicity-sim-") as tmp:
+        out = Path(args.out or tmp)
+        out.mkdir(parents=True, exist_ok=True)
+        scenario = load_scenario(str(city(args.cars, args.drones, args.seconds, out,
+                                          humans=args.humans)))
+        mcap = out / "run.mcap"
+        wall, cpu = time.perf_counter(), time.process_time()
+        (sim,) = run_sim(scenario, [1], out, mcap, None, f"sim{os.getpid()}")
+        wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+        a, b = sim.window
+        res = compute(scenario, read_log(mcap, f"sim{os.getpid()}", a, b), "sim", 1)
+    agents = [shell for started in sim.started.values() if isinstance(started, list)
+              for shell in started if isinstance(shell, AgentShell)]
+    steps = sum(s.steps for s in agents)
+    sim_s = (b - a) / 1e9
+    emit({
+        "bench": "sim",
+        "cars": args.cars,
+        "drones": args.drones,
+        "humans": args.humans,
+        "sim_s": round(sim_s, 2),
+        "wall_s": round(wall, 2),
+        "realtime_factor": round(sim_s / wall, 2),
+        "cpu_s": round(cpu, 2),
+        "cpu_s_per_car_s": round(cpu / (args.cars * sim_s), 5),
+        "collisions": res["summary"]["collisions"],
+        "completed": res["summary"]["completed"],
+        "deadline_hit": round(sum(s.on_time for s in agents) / steps, 4) if steps else 0.0,
+        "messages_recorded": res["summary"]["messages_recorded"],
+    })
+    return 0
