@@ -21,6 +21,7 @@ import queue
 import threading
 import time
 from abc import ABC, abstractmethod
+from collections import deque
 from collections.abc import Callable
 from typing import Any
 
@@ -235,6 +236,7 @@ class VirtualClock(Clock):
     def __init__(self, start_ns: int) -> None:
         self._now = start_ns
         self._heap: list[tuple[int, int, Timer]] = []
+        self._soon: deque[Timer] = deque()
         self._order = itertools.count()
 
     def now_ns(self) -> int:
@@ -250,19 +252,35 @@ class VirtualClock(Clock):
 
     def call_soon(self, node: Node | None, fn: Callable[..., Any], *args: Any) -> None:
         """`fn(*args)` now, after the calls already due now, as one of `node`'s."""
-        heapq.heappush(self._heap, (self._now, next(self._order),
-                                    Timer(self._now, fn, args, 0, node)))
+        self._soon.append(Timer(self._now, fn, args, 0, node))
 
     def _push(self, timer: Timer, when_ns: int) -> None:
-        timer.when_ns = max(when_ns, self._now)
-        heapq.heappush(self._heap, (timer.when_ns, next(self._order), timer))
+        if when_ns <= self._now:  # due now, made now: after every call made before
+            timer.when_ns = self._now
+            self._soon.append(timer)
+        else:
+            timer.when_ns = when_ns
+            heapq.heappush(self._heap, (when_ns, next(self._order), timer))
 
     def run_until(self, end_ns: int, stop: Callable[[], bool] | None = None) -> None:
         """Make every call due up to `end_ns` (also those they schedule on the way), then stand
-        at `end_ns`; with `stop`, end early, after the first call that makes it true."""
-        heap = self._heap
-        while heap and heap[0][0] <= end_ns:
-            when, _, timer = heapq.heappop(heap)
+        at `end_ns`; with `stop`, end early, after the first call that makes it true.
+
+        The calls due at one time run in the order they were made: those made earlier (in the
+        heap) first, then those made at that time (`_soon`, a queue: most calls of a run are
+        deliveries made for now, and a queue costs less than the heap)."""
+        heap, soon = self._heap, self._soon
+        pop, popleft = heapq.heappop, soon.popleft
+        while True:
+            if heap and heap[0][0] <= self._now:
+                timer = pop(heap)[2]
+            elif soon:
+                timer = popleft()
+            elif heap and heap[0][0] <= end_ns:
+                when, _, timer = pop(heap)
+                self._now = when
+            else:
+                break
             if timer.cancelled:
                 continue
             node = timer.node
@@ -272,10 +290,9 @@ class VirtualClock(Clock):
                 if node.paused:
                     node._parked.append(timer)
                     continue
-            self._now = when
             _call(timer)
             if timer.period_ns and not timer.cancelled:
-                self._push(timer, timer.next_after(when))
+                self._push(timer, timer.next_after(self._now))
             if stop is not None and stop():
                 return
         self._now = max(self._now, end_ns)

@@ -142,6 +142,12 @@ def downsampled(cfg: LinkConfig, rates: dict[str, float]) -> LinkConfig:
     return msgspec.structs.replace(cfg, zenoh=zenoh)
 
 
+def ingress_rates(cfg: LinkConfig) -> dict[str, float]:
+    """The downsampling `downsampled` put in `cfg`: key expression → Hz on arrival."""
+    return {r["key_expr"]: float(r["freq"]) for d in cfg.zenoh.get("downsampling", [])
+            if "ingress" in d.get("flows", ["ingress"]) for r in d.get("rules", [])}
+
+
 def tool_config(args: argparse.Namespace | None = None) -> LinkConfig:
     """The link config for a short-lived command-line tool: a client of the router.
 

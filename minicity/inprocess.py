@@ -56,6 +56,29 @@ class _Entry(Declared):
             self.net._remove(self)
 
 
+class _Downsampler:
+    """A node's ingress downsampling, as Zenoh's interceptor does it: per rule, a sample is
+    kept if a period has passed since the last one kept, otherwise dropped."""
+
+    def __init__(self, rates: dict[str, float]) -> None:
+        self._rules = [(zenoh.KeyExpr(k), round(NS / hz)) for k, hz in rates.items()]
+        self._last = [-(1 << 62)] * len(self._rules)
+        self._rule_of: dict[str, int | None] = {}
+
+    def admit(self, key: str, now_ns: int) -> bool:
+        i = self._rule_of.get(key, -1)
+        if i == -1:
+            ke = zenoh.KeyExpr(key)
+            i = self._rule_of[key] = next(
+                (j for j, (expr, _) in enumerate(self._rules) if expr.intersects(ke)), None)
+        if i is None:
+            return True
+        if now_ns - self._last[i] >= self._rules[i][1]:
+            self._last[i] = now_ns
+            return True
+        return False
+
+
 class Network:
     """The wire between the nodes of one run, on one virtual clock."""
 
@@ -66,6 +89,7 @@ class Network:
         self._matches: dict[tuple[str, str], list[_Entry]] = {}
         self._nodes: dict[str, Node] = {}
         self._pauses: dict[str, int] = {}  # how often each node was paused
+        self._ingress: dict[Node, _Downsampler] = {}
 
     # --- nodes -----------------------------------------------------------------------
     def open(self, name: str) -> InProcessTransport:
@@ -136,7 +160,16 @@ class Network:
     # --- moving bytes ----------------------------------------------------------------
     def put(self, key: str, payload: bytes) -> None:
         clock = self.clock
+        ingress = self._ingress
+        kept: dict[Node, bool] = {}  # one decision per node, however many subscriptions
         for e in self._matching("sub", key):
+            limit = ingress.get(e.node)
+            if limit is not None:
+                keep = kept.get(e.node)
+                if keep is None:
+                    keep = kept[e.node] = limit.admit(key, clock._now)
+                if not keep:
+                    continue
             clock.call_soon(e.node, self._deliver, e, key, payload)
 
     def _deliver(self, entry: _Entry, key: str, payload: bytes) -> None:
@@ -224,6 +257,10 @@ class InProcessTransport(Transport):
 
     def subscribe(self, expr: str, callback: OnSample, *, inline: bool = True) -> Declared:
         return self._entry("sub", expr, callback)
+
+    def downsample(self, rates: dict[str, float]) -> None:
+        if rates:
+            self.net._ingress[self._node] = _Downsampler(rates)
 
     def fifo(self, expr: str, capacity: int) -> Fifo:
         queue: deque[tuple[str, bytes]] = deque()

@@ -23,7 +23,7 @@ import msgspec
 
 from minicity.clock import Clock, WallClock
 from minicity.clock_offsets import ClockSample
-from minicity.config import LinkConfig
+from minicity.config import LinkConfig, ingress_rates
 from minicity.errors import LinkError
 from minicity.faults import FaultChannel, FaultEngine, check_rule
 from minicity.ratelog import RateLimitedLog
@@ -305,6 +305,7 @@ class Link:
 
             transport = ZenohTransport(config)
         self.transport = transport
+        transport.downsample(ingress_rates(config))
         self.session: Any = getattr(transport, "session", None)  # Zenoh's, for raw tests
         self._token: Declared | None = None
         self._closeables.append(transport.serve_clock(  # every process: its host's clock

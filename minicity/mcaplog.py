@@ -61,8 +61,11 @@ class McapLog:
 
     def write(self, key: str, payload: bytes, log_ns: int) -> None:
         """One message as it was sent on `key`."""
-        topic = self.keys.topic_of(key)
-        channel = self._channel(key, topic.type, topic.schema_name) if topic else self._channel(key)
+        channel = self._channels.get(key)
+        if channel is None:
+            topic = self.keys.topic_of(key)
+            channel = self._channel(key, topic.type, topic.schema_name) if topic \
+                else self._channel(key)
         publish_ns, seq = log_ns, 0
         try:
             stamped = _stamped.decode(payload)

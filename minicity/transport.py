@@ -35,6 +35,10 @@ class Reply:
 class Declared(ABC):
     """Something declared on the transport; `close` undeclares it, twice without error."""
 
+    def downsample(self, rates: dict[str, float]) -> None:  # noqa: B027 — optional
+        """Receive each key (expression) at most `rates[key]` Hz, the rest dropped on arrival
+        (Zenoh: its downsampling interceptor, from the session's config already)."""
+
     @abstractmethod
     def close(self) -> None: ...
 
@@ -104,6 +108,10 @@ class Transport(ABC):
 
     @abstractmethod
     def read_clocks(self, expr: str, timeout_s: float) -> list[ClockSample]: ...
+
+    def downsample(self, rates: dict[str, float]) -> None:  # noqa: B027 — optional
+        """Receive each key (expression) at most `rates[key]` Hz, the rest dropped on arrival
+        (Zenoh: its downsampling interceptor, from the session's config already)."""
 
     @abstractmethod
     def close(self) -> None: ...

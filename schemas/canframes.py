@@ -1,8 +1,14 @@
 """CAN frames of a car: the VESC motor controller's commands and status, the steering servo's.
 
-Every frame is encoded and decoded through cantools and `vesc.dbc`, nowhere by hand. VESC frames
+Every frame is coded as `vesc.dbc` (or the lab's DBC) defines it, nowhere by hand. VESC frames
 carry the controller id in the low byte of their 29-bit id (`EID = command << 8 | id`); the DBC
 defines them for id 0, and this module adds or strips the id.
+
+cantools reads the DBC and converts each signal's value to its raw integer and back; the bits
+are placed by a layout derived once per message from cantools' own encoding of each signal
+alone (`_layout`), because cantools' general packing costs ~20 µs a frame and a car's bus
+carries 300 frames a second (sim runs every car's in one process). A message whose signals
+are not plain integer fields is packed by cantools itself.
 """
 
 from __future__ import annotations
@@ -96,6 +102,75 @@ def _message(name: str) -> DbcMessage:
     return database().get_message_by_name(name)
 
 
+@dataclass(frozen=True, slots=True)
+class _Field:
+    """One signal as a bit field of the frame read as one integer: the big-endian reading for
+    a big-endian (Motorola) signal, the little-endian one for a little-endian (Intel) one."""
+
+    name: str
+    little: bool
+    shift: int
+    length: int
+    signed: bool
+    conversion: Any  # cantools' scaled ↔ raw conversion of the signal
+
+
+def _alone(m: DbcMessage, name: str, raw: int) -> int:
+    """The frame cantools encodes with signal `name` at `raw` and every other at 0, read as
+    one integer in that signal's byte order."""
+    sig = m.get_signal_by_name(name)
+    data = m.encode({s.name: raw if s.name == name else 0 for s in m.signals}, scaling=False,
+                    strict=False)
+    return int.from_bytes(data, "little" if sig.byte_order == "little_endian" else "big")
+
+
+@functools.cache
+def _layout(name: str) -> tuple[_Field, ...] | None:
+    """Message `name`'s signals as bit fields, or None if one is not a plain integer field
+    (a float, a multiplexed signal: cantools packs those)."""
+    m = _message(name)
+    fields = []
+    for sig in m.signals:
+        if sig.is_float or sig.conversion.is_float or sig.is_multiplexer or sig.multiplexer_ids:
+            return None
+        ones = (1 << sig.length) - 1
+        mask = _alone(m, sig.name, -1 if sig.is_signed else ones)
+        shift = (mask & -mask).bit_length() - 1
+        if shift < 0 or mask >> shift != ones or _alone(m, sig.name, 1) != 1 << shift:
+            return None  # not contiguous, or not in the order read
+        fields.append(_Field(sig.name, sig.byte_order == "little_endian", shift, sig.length,
+                             sig.is_signed, sig.conversion))
+    return tuple(fields)
+
+
+def _pack(m: DbcMessage, fields: tuple[_Field, ...], signals: dict[str, Any]) -> bytes:
+    big = little = 0
+    for f in fields:
+        raw = int(f.conversion.numeric_scaled_to_raw(signals[f.name]))
+        lo, hi = (-(1 << (f.length - 1)), (1 << (f.length - 1)) - 1) if f.signed \
+            else (0, (1 << f.length) - 1)
+        if not lo <= raw <= hi:
+            raise ValueError(f"{m.name}.{f.name}: raw value {raw} does not fit {f.length} bits")
+        raw &= (1 << f.length) - 1
+        if f.little:
+            little |= raw << f.shift
+        else:
+            big |= raw << f.shift
+    n = m.length
+    return (big | int.from_bytes(little.to_bytes(n, "little"), "big")).to_bytes(n, "big")
+
+
+def _unpack(fields: tuple[_Field, ...], data: bytes) -> dict[str, float]:
+    big, little = int.from_bytes(data, "big"), int.from_bytes(data, "little")
+    out = {}
+    for f in fields:
+        raw = ((little if f.little else big) >> f.shift) & ((1 << f.length) - 1)
+        if f.signed and raw >> (f.length - 1):
+            raw -= 1 << f.length
+        out[f.name] = float(f.conversion.raw_to_scaled(raw, False))
+    return out
+
+
 def _encode(m: DbcMessage, signals: dict[str, Any]) -> bytes:
     """Encode through the DBC; out-of-range values are an error, checked here once (cantools'
     own strict check costs three times the encoding)."""
@@ -105,7 +180,10 @@ def _encode(m: DbcMessage, signals: dict[str, Any]) -> bytes:
                 sig.maximum is not None and value > sig.maximum):
             raise ValueError(f"{m.name}.{sig.name} = {value} is outside "
                              f"[{sig.minimum}, {sig.maximum}]")
-    return bytes(m.encode(signals, scaling=True, strict=False))
+    fields = _layout(m.name)
+    if fields is None:
+        return bytes(m.encode(signals, scaling=True, strict=False))
+    return _pack(m, fields, signals)
 
 
 def _check_node(node: int) -> int:
@@ -157,8 +235,10 @@ def decode(msg: can.Message) -> Frame:
     data = bytes(msg.data)
     if len(data) != m.length:
         raise FrameError(f"{m.name}: {len(data)} data bytes, expected {m.length}")
+    fields = _layout(m.name)
     try:
-        signals = m.decode(data, decode_choices=False, scaling=True)
+        signals = _unpack(fields, data) if fields is not None else m.decode(
+            data, decode_choices=False, scaling=True)
     except Exception as exc:  # cantools raises several kinds
         raise FrameError(f"{m.name}: {exc}") from None
     if node is None and signals.get("Checksum") != _servo_checksum(data):

@@ -13,7 +13,10 @@ import uuid
 
 import can
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
+from helpers import examples
 from schemas import canframes as cf
 from vehicle_agent.canbus import bus_dir, pack, unpack
 
@@ -174,3 +177,21 @@ def test_garbage_frames_are_frame_errors():
     ):
         with pytest.raises(cf.FrameError):
             cf.decode(msg)
+
+
+@given(st.data())
+@settings(max_examples=examples(200), deadline=None)
+def test_every_frame_packs_and_unpacks_bit_for_bit_as_cantools_does(data):
+    """The layouts derived from the DBC against cantools' own coding, on every message."""
+    for m in cf.database().messages:
+        fields = cf._layout(m.name)
+        assert fields is not None, m.name  # every frame of ours has plain integer fields
+        raws = {s.name: data.draw(st.integers(-(1 << (s.length - 1)), (1 << (s.length - 1)) - 1)
+                                  if s.is_signed else st.integers(0, (1 << s.length) - 1))
+                for s in m.signals}
+        scaled = {s.name: s.conversion.raw_to_scaled(raws[s.name], False) for s in m.signals}
+        expected = bytes(m.encode(raws, scaling=False, strict=False))
+        assert cf._pack(m, fields, scaled) == expected, m.name
+        decoded = m.decode(expected, decode_choices=False, scaling=True)
+        assert cf._unpack(fields, expected) == pytest.approx(
+            {k: float(v) for k, v in decoded.items()}, rel=0, abs=1e-12), m.name

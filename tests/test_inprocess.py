@@ -9,7 +9,7 @@ from collections.abc import Iterator
 import pytest
 
 from minicity.clock import NS, VirtualClock, WallClock
-from minicity.config import LinkConfig
+from minicity.config import LinkConfig, downsampled
 from minicity.inprocess import LEASE_NS, Network
 from minicity.link import Link
 from schemas import codec
@@ -121,6 +121,24 @@ def test_messages_reach_every_matching_subscriber_after_the_put_returns(run: Run
     run.advance(0.0)
     assert got_b == [(T0, "x")] and got_c == [(T0, "x")]
     assert pub.header().stamp_ns == T0  # the virtual clock stamps headers
+
+
+def test_a_downsampled_key_is_received_at_its_rate_as_zenoh_keeps_it(run: Run):
+    """`config.downsampled` (the mainframe's 60 Hz poses): a sample is kept once a period has
+    passed since the last one kept; the node's other keys, and other nodes, get every one."""
+    a = run.link("a", "1")
+    key = a.keys.key(BENCH, stream="s")
+    slow = Link(downsampled(run.config, {key: 40.0}), "b", "1",
+                transport=(t := run.net.open("b/1")), clock=t.clock)
+    run.links.append(slow)
+    got_slow, got_other, got_full = _heard(slow), _heard(slow, "o"), _heard(run.link("c", "1"))
+    pub, other = a.publisher(BENCH, stream="s"), a.publisher(BENCH, stream="o")
+    for i in range(100):  # 100 Hz for a second
+        pub.put(BenchSample(pub.header(), str(i)))
+        other.put(BenchSample(other.header(), str(i)))
+        run.advance(0.01)
+    assert [d for _, d in got_slow] == [str(i) for i in range(0, 100, 3)]  # 25 ms: every 3rd
+    assert len(got_other) == len(got_full) == 100
 
 
 def test_bad_payloads_are_counted_and_dropped(run: Run):
