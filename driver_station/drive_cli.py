@@ -16,6 +16,7 @@ import json
 import logging
 import sys
 import time
+from contextlib import ExitStack
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -32,6 +33,7 @@ from mainframe.mapfile import load_map
 from mainframe.roadmap import RoadMap
 from minicity.config import add_link_args, link_config
 from minicity.errors import InputError
+from minicity.host import Host
 from minicity.link import Link
 from minicity.shell import setup_logging, stop_event
 
@@ -161,9 +163,9 @@ def run(args: argparse.Namespace) -> int:
             pygame.quit()
 
 
-def _drive(args: argparse.Namespace, road: RoadMap, mapping: Mapping, script: ScriptedSeat | None,
-           pygame: ModuleType | None, screen: Any,
-           device: JoystickInput | KeyboardInput | None, player: TimelinePlayer | None) -> int:
+def _session(args: argparse.Namespace, road: RoadMap, script: ScriptedSeat | None
+             ) -> tuple[Path, dict[str, str], Options]:
+    """Where the session goes, what it records about itself, and the shell's options."""
     body = args.body or f"car{args.car}"
     out = Path(args.session_out or
                f"sessions/{time.strftime('%Y%m%d-%H%M%S')}-{args.station}-car{args.car}.mcap")
@@ -180,6 +182,36 @@ def _drive(args: argparse.Namespace, road: RoadMap, mapping: Mapping, script: Sc
                    duration_s=args.duration, take_over=args.take_over, start_s=args.start_s,
                    screenshot=Path(args.screenshot) if args.screenshot else None,
                    render_hz=25.0 if not args.headless else 2.0)
+    return out, info, opts
+
+
+def start(args: argparse.Namespace, host: Host, stack: ExitStack) -> StationShell:
+    """The scripted human at a headless station, on the host's clock (sim)."""
+    _check_args(args)
+    if args.input != "script" or not args.headless or args.screenshot:
+        raise InputError("--input", "", "on a virtual clock only the scripted driver drives, "
+                         "headless (a person or a window needs the wall clock)")
+    road = load_map(args.map)
+    if args.path is not None and args.path not in road.paths:
+        raise InputError("--path", "", f"no path {args.path!r} in map {road.name}")
+    script = _script(args, road)
+    out, info, opts = _session(args, road, script)
+    link = stack.enter_context(host.link(link_config(args), "station", args.station))
+    session = SessionLog(out, link.keys, info, link.clock.now_ns)
+    shell = StationShell(opts, link, road, session, None, None, None, DEFAULT_MAPPING, script)
+    stack.callback(lambda: session.finish({"commands": str(shell.core.commands),
+                                           **({"path": script.path} if script and script.path
+                                              else {})}))
+    link.ready()
+    shell.start()
+    stack.callback(shell.halt)
+    return shell
+
+
+def _drive(args: argparse.Namespace, road: RoadMap, mapping: Mapping, script: ScriptedSeat | None,
+           pygame: ModuleType | None, screen: Any,
+           device: JoystickInput | KeyboardInput | None, player: TimelinePlayer | None) -> int:
+    out, info, opts = _session(args, road, script)
     stop = stop_event()
     started = time.time()
     with Link(link_config(args), "station", args.station) as link:

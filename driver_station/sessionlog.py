@@ -17,6 +17,7 @@ import queue
 import struct
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -40,10 +41,13 @@ FLUSH_S = 1.0  # [s] a chunk at least this often: readable up to here after a ki
 class SessionLog(McapLog):
     """The session's MCAP file: `record()` from any thread; a context manager."""
 
-    def __init__(self, path: str | Path, keys: Keys, info: dict[str, str]) -> None:
+    def __init__(self, path: str | Path, keys: Keys, info: dict[str, str],
+                 now_ns: Callable[[], int] = time.time_ns) -> None:
+        """`now_ns`: the station's clock (the virtual one in sim)."""
         super().__init__(path, keys, metadata={"kind": "driving-session", **info})
         self.info = dict(info)
-        self.start_ns = time.time_ns()
+        self._now = now_ns
+        self.start_ns = now_ns()
         self.dropped = 0
         self._stopped = False
         self._q: queue.SimpleQueue[tuple[str, bytes, int] | None] = queue.SimpleQueue()
@@ -81,7 +85,7 @@ class SessionLog(McapLog):
         self._q.put(None)
         self._thread.join()
         self._writer.add_metadata(SESSION_METADATA, {
-            **self.info, "start_ns": str(self.start_ns), "end_ns": str(time.time_ns()),
+            **self.info, "start_ns": str(self.start_ns), "end_ns": str(self._now()),
             **(extra or {})})
         self.close()
 

@@ -1,6 +1,7 @@
 """The station process around its cores: Zenoh brings every mocap pose, the car's status, the
-e-stop and the runner's start/stop; one loop at the command rate reads the driver (device or
-driver model), shapes the command, publishes it, records the session and draws the window.
+e-stop and the runner's start/stop; once a command period (`tick`) it reads the driver (device
+or driver model), shapes the command, publishes it, records the session and draws the window
+— in hil from a loop of its own (`run`), in sim on the virtual clock (`start`, headless).
 
 Zenoh's callbacks only update the cores under a lock and queue what they received for the
 session log; everything the driver does happens in the loop's thread (SDL wants its events
@@ -33,6 +34,7 @@ from driver_station.station import StationCore
 from driver_station.tracks import Tracks
 from driver_station.view import View, ViewState
 from mainframe.roadmap import RoadMap
+from minicity.clock import Timer
 from minicity.geometry import quaternion_yaw
 from minicity.link import Link
 from schemas import codec
@@ -89,7 +91,12 @@ class StationShell:
         self._prompt = ""
         self.screen = screen
         self.view = View(pygame, road) if pygame is not None and screen is not None else None
+        self.clock = link.clock
         self._t0_ns = 0
+        self._ticks = 0
+        self._next_status = 0
+        self._render_every = 0
+        self._timer: Timer | None = None
         self.screenshots = 0  # taken by the driver (key or button)
         self._last_shaped = Shaped(0.0, 0.0, False)
         self.manual = link.publisher(MANUAL, car=opts.car)
@@ -103,7 +110,7 @@ class StationShell:
 
     # --- Zenoh callbacks (never raise: Link counts and logs what does) -------------------
     def on_mocap(self, m: MocapPose) -> None:
-        now = time.time_ns()
+        now = self.clock.now_ns()
         if m.tracked:
             yaw = quaternion_yaw(m.qx, m.qy, m.qz, m.qw)
             with self.lock:
@@ -113,7 +120,7 @@ class StationShell:
         self.session.record(self.keys.key(MOCAP, body=m.body), codec.encode(m), now)
 
     def on_status(self, st: VehicleStatus) -> None:
-        now = time.time_ns()
+        now = self.clock.now_ns()
         with self.lock:
             self.core.on_status(st, now)
         self.session.record(self.keys.key(STATUS, car=self.o.car), codec.encode(st), now)
@@ -121,7 +128,7 @@ class StationShell:
     def on_estop(self, e: EStop) -> None:
         with self.lock:
             self.core.on_estop(e.engaged, e.reason)
-        self.session.record(self.keys.key(ESTOP), codec.encode(e), time.time_ns())
+        self.session.record(self.keys.key(ESTOP), codec.encode(e), self.clock.now_ns())
 
     def on_run(self, rc: RunControl) -> None:
         if self.script is None:
@@ -135,57 +142,70 @@ class StationShell:
             self.stop.set()
 
     # --- the loop -------------------------------------------------------------------
-    def run(self, stop: threading.Event) -> None:
+    def begin(self) -> int:
+        """Before the first period: take the car over if asked (the scripted driver always
+        does); the session's start time."""
         o = self.o
-        period = 1.0 / o.rate_hz
-        render_every = max(1, round(o.rate_hz / o.render_hz)) if self.view else 0
-        self._t0_ns = time.time_ns()
+        self._render_every = max(1, round(o.rate_hz / o.render_hz)) if self.view else 0
+        self._t0_ns = self.clock.now_ns()
         if o.take_over or o.input == "script":
             self.core.on_action("manual", self._t0_ns)
-        print(json.dumps({"station": o.station, "car": o.car, "ready": True,
-                          "t0_ns": self._t0_ns}), flush=True)
-        next_tick = time.monotonic()
-        last = time.monotonic()
-        next_status = 0
-        tick = 0
-        while not (stop.is_set() or self.stop.is_set()):
-            now_ns = time.time_ns()
+        return self._t0_ns
+
+    def tick(self, dt: float) -> bool:
+        """One command period, `dt` after the last: False once the session ends."""
+        o = self.o
+        now_ns = self.clock.now_ns()
+        if self.stop.is_set() or (o.duration_s is not None
+                                  and now_ns - self._t0_ns >= o.duration_s * NS):
+            return False
+        actions = self._events()
+        if "quit" in actions:
+            return False
+        shaped = self._drive(now_ns, dt, actions)
+        with self.lock:
+            for a in actions:
+                self.core.on_action(a, now_ns)
+            out = self.core.step(now_ns, shaped)
+        if out.command is not None:
+            c = out.command
+            self._publish(ManualCommand(self.manual.header(), o.car, o.station, c.speed,
+                                        c.steer, c.deadman, c.request))
+        if out.estop is not None:
+            reason = f"station {o.station}: driver"
+            msg = EStop(self.estop.header(), out.estop, reason)
+            self.estop.put(msg)
+            self.session.record(self.estop.key, codec.encode(msg), self.clock.now_ns())
+        if now_ns >= self._next_status:
+            self._next_status = now_ns + STATUS_PERIOD_NS
+            self._publish_status(now_ns)
+        if self._render_every and self._ticks % self._render_every == 0:
+            self._render(now_ns)
+        if self.view is not None:
+            for a in actions:
+                if a in ("zoom_in", "zoom_out"):
+                    self.view.zoom(1.25 if a == "zoom_in" else 0.8)
+        if "screenshot" in actions:
+            self.save_screenshot(self.o.screenshot or Path(
+                f"station-{o.station}-{time.strftime('%Y%m%d-%H%M%S')}.png"))
+            self.screenshots += 1
+        self._ticks += 1
+        return True
+
+    def run(self, stop: threading.Event) -> None:
+        """The wall clock's driver (hil): SDL wants its events and its window in one thread,
+        so the periods run in this one."""
+        o = self.o
+        period = 1.0 / o.rate_hz
+        t0 = self.begin()
+        print(json.dumps({"station": o.station, "car": o.car, "ready": True, "t0_ns": t0}),
+              flush=True)
+        next_tick = last = time.monotonic()
+        while not stop.is_set():
             mono = time.monotonic()
-            dt = mono - last
-            last = mono
-            if o.duration_s is not None and now_ns - self._t0_ns >= o.duration_s * NS:
+            dt, last = mono - last, mono
+            if not self.tick(dt):
                 break
-            actions = self._events()
-            if "quit" in actions:
-                break
-            shaped = self._drive(now_ns, dt, actions)
-            with self.lock:
-                for a in actions:
-                    self.core.on_action(a, now_ns)
-                out = self.core.step(now_ns, shaped)
-            if out.command is not None:
-                c = out.command
-                self._publish(ManualCommand(self.manual.header(), o.car, o.station, c.speed,
-                                            c.steer, c.deadman, c.request))
-            if out.estop is not None:
-                reason = f"station {o.station}: driver"
-                msg = EStop(self.estop.header(), out.estop, reason)
-                self.estop.put(msg)
-                self.session.record(self.estop.key, codec.encode(msg), time.time_ns())
-            if now_ns >= next_status:
-                next_status = now_ns + STATUS_PERIOD_NS
-                self._publish_status(now_ns)
-            if render_every and tick % render_every == 0:
-                self._render(now_ns)
-            if self.view is not None:
-                for a in actions:
-                    if a in ("zoom_in", "zoom_out"):
-                        self.view.zoom(1.25 if a == "zoom_in" else 0.8)
-            if "screenshot" in actions:
-                self.save_screenshot(self.o.screenshot or Path(
-                    f"station-{o.station}-{time.strftime('%Y%m%d-%H%M%S')}.png"))
-                self.screenshots += 1
-            tick += 1
             next_tick += period
             wait = next_tick - time.monotonic()
             if wait < -0.2:  # far behind (the machine stalled): do not catch up in a burst
@@ -194,6 +214,29 @@ class StationShell:
                 time.sleep(wait)
         self._brake_and_leave()
 
+    def start(self) -> None:
+        """On the clock (sim, headless): a period every 1/rate; at the end, braked."""
+        period_ns = round(NS / self.o.rate_hz)
+        self.begin()
+        self._timer = self.clock.every(period_ns, self._clocked, period_ns / NS,
+                                       first_ns=self.clock.now_ns())
+
+    def _clocked(self, dt: float) -> None:
+        if not self.tick(dt) and self._timer is not None:
+            self._timer.cancel()
+            self._timer = None
+            self._leave_on_clock(self.clock.now_ns() + round(BRAKE_ON_EXIT_S * NS))
+
+    def _leave_on_clock(self, until_ns: int) -> None:
+        if self.core.intent != "manual" or self.clock.now_ns() >= until_ns:
+            return
+        self._brake_command()
+        self.clock.call_after(1.0 / self.o.rate_hz, self._leave_on_clock, until_ns)
+
+    def halt(self) -> None:
+        if self._timer is not None:
+            self._timer.cancel()
+
     def _events(self) -> list[Action]:
         """SDL events → actions (keys, window close), and the device's own bookkeeping."""
         actions: list[Action] = []
@@ -201,7 +244,7 @@ class StationShell:
         if pg is None:
             return actions
         if self.player is not None:
-            self.player.play((time.time_ns() - self._t0_ns) / NS)
+            self.player.play((self.clock.now_ns() - self._t0_ns) / NS)
         for ev in pg.event.get():
             if ev.type == pg.QUIT:
                 actions.append("quit")
@@ -274,7 +317,7 @@ class StationShell:
 
     def _publish(self, cmd: ManualCommand) -> None:
         self.manual.put(cmd)
-        self.session.record(self.manual.key, codec.encode(cmd), time.time_ns())
+        self.session.record(self.manual.key, codec.encode(cmd), self.clock.now_ns())
 
     def _publish_status(self, now_ns: int) -> None:
         o = self.o
@@ -292,7 +335,7 @@ class StationShell:
                 leader.id if leader is not None else "",
                 leader.gap if leader is not None and math.isfinite(leader.gap) else None)
         self.status_pub.put(msg)
-        self.session.record(self.status_pub.key, codec.encode(msg), time.time_ns())
+        self.session.record(self.status_pub.key, codec.encode(msg), self.clock.now_ns())
 
     # --- the window -----------------------------------------------------------------
     def _render(self, now_ns: int) -> None:
@@ -332,7 +375,7 @@ class StationShell:
     def save_screenshot(self, path: Path) -> None:
         if self.screen is None or self.pg is None:
             return
-        self._render(time.time_ns())
+        self._render(self.clock.now_ns())
         path.parent.mkdir(parents=True, exist_ok=True)
         self.pg.image.save(self.screen, str(path))
         log.info("screenshot %s", path)
@@ -344,9 +387,12 @@ class StationShell:
             return
         end = time.monotonic() + BRAKE_ON_EXIT_S
         while time.monotonic() < end:
-            self._publish(ManualCommand(self.manual.header(), self.o.car, self.o.station, 0.0,
-                                        self._last_shaped.steer, False, "manual"))
+            self._brake_command()
             time.sleep(1.0 / self.o.rate_hz)
+
+    def _brake_command(self) -> None:
+        self._publish(ManualCommand(self.manual.header(), self.o.car, self.o.station, 0.0,
+                                    self._last_shaped.steer, False, "manual"))
 
     def bad_inputs(self) -> int:
         """Payloads on the station's keys that did not decode or were too large."""

@@ -19,7 +19,6 @@ unique to this client; results are matched by it.
 from __future__ import annotations
 
 import itertools
-import os
 import threading
 import time
 from typing import Any
@@ -106,7 +105,9 @@ class DroneClient:
         self._handles: dict[str, CommandHandle] = {}
         self._lock = threading.Lock()
         self._counter = itertools.count(1)
-        self._prefix = f"{link.kind}.{link.id}.{os.getpid() % 100000}"
+        # unique to this client's start (the ms of its clock): one restarted, or another
+        # process of the same name, does not take the old one's results for its own
+        self._prefix = f"{link.kind}.{link.id}.{link.clock.now_ns() // 1_000_000 % 100_000}"
         link.subscribe(DRONE_RESULT, self._on_result, drone=drone)
         link.subscribe(DRONE_STATUS, self._on_status, drone=drone)
 
@@ -118,6 +119,10 @@ class DroneClient:
 
     def _on_status(self, status: DroneStatus) -> None:
         self.status = status
+
+    def ready(self) -> bool:
+        """Whether the agent hears this client and reports a live autopilot link (now)."""
+        return self._pub.matched() and self.status is not None and self.status.link_ok
 
     def wait_ready(self, timeout_s: float = 10.0) -> None:
         """Until the agent hears this client and reports a live autopilot link."""

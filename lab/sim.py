@@ -6,7 +6,8 @@ parsed by its own command's parser, and its command's `start(args, host, stack)`
 (`minicity.host.Host.sim`), so every shell runs as it does in hil: the agents' step rule, the
 emulators' physics and truth, the bridge's camera model, plausibility and health, the
 mainframe's CAV shells and coordinators, the recorder. Messages move through the in-process
-transport (fault rules and all) and CAN frames through in-process buses, as events of one
+transport (fault rules and all), CAN frames and MAVLink datagrams through in-process buses
+and sockets, as events of one
 virtual clock: a run repeats exactly, faster than real time. A process fault acts on a node:
 kill (its calls and declarations vanish), stop/continue (its calls wait), restart (a fresh
 start of the same command).
@@ -29,6 +30,7 @@ from minicity.faults import rule_under
 from minicity.host import Host
 from minicity.inprocess import Network
 from minicity.inprocess_can import CanChannels
+from minicity.inprocess_udp import Datagrams
 from minicity.mcaplog import McapLog
 from minicity.recorder import Recorder
 from schemas.admin import FaultRuleSet
@@ -47,6 +49,9 @@ SIM_COMMANDS = {
     "agent": "vehicle_agent.agent_cli",
     "mocap": "mocap_bridge.cli",
     "mainframe": "mainframe.mainframe_cli",
+    "drone-emulator": "drones.emulator.cli",
+    "aerial-agent": "drones.agent.cli",
+    "drive": "driver_station.drive_cli",
 }
 
 
@@ -88,6 +93,7 @@ class SimRun:
         self.clock = VirtualClock(self.boot_ns)
         self.net = Network(self.clock)
         self.can = CanChannels(self.clock)
+        self.udp = Datagrams(self.clock)
         self.stacks: dict[str, ExitStack] = {}
         self.started: dict[str, object] = {}  # process → what its `start` returned (its shells)
         self.status: MainframeStatus | None = None
@@ -123,7 +129,8 @@ class SimRun:
         module = importlib.import_module(SIM_COMMANDS[argv[0]])
         stack = ExitStack()
         self.stacks[name] = stack
-        self.started[name] = module.start(args, Host.sim(self.net, self.can, name), stack)
+        self.started[name] = module.start(args, Host.sim(self.net, self.can, name, self.udp),
+                                          stack)
 
     def run(self) -> tuple[int, int]:
         """Boot every process, start the run at its epoch, step until every CAV is done (and

@@ -25,10 +25,11 @@ from typing import Literal
 from drones.client import DroneClient
 from mainframe.cav import NS, STEP_GAP_NS, STEP_PERIOD_NS, CavCore, Event, Others
 from mainframe.coordinator import PlanAnswer, PlanQuery
-from mainframe.delivery import DroneModel, rendezvous
 from mainframe.messages import answer_message, event_message, reference_message
+from mainframe.mission import STEP_NS as MISSION_STEP_NS
+from mainframe.mission import Mission
 from mainframe.monitor import SafetyMonitor
-from mainframe.scenario import DroneSpec, Scenario, load_scenario
+from mainframe.scenario import Scenario, load_scenario
 from mainframe.world import World
 from minicity.clock import Lane, Timer
 from minicity.clock_offsets import ClockFilter
@@ -98,7 +99,8 @@ class Mainframe:
         self.cavs: dict[str, CavShell] = {}
         self._timers: list[Timer] = []
         self._lanes: list[Lane] = []
-        self._missions: list[threading.Thread] = []
+        self.clients = {d.id: DroneClient(link, d.id) for d in scenario.spec.drones}
+        self.missions: list[Mission] = []
         self._next_status_ns = 0
         self._clocks = ClockFilter(window=8)
         self.events: Publisher[ZoneEvent] = link.publisher(ZONE_EVENT)
@@ -248,11 +250,14 @@ class Mainframe:
         self._lanes.append(clocks)
         clocks.submit(self._read_clocks, clocks)
         self._timers.append(clock.every(MONITOR_PERIOD_NS, self._supervise))
-        for d in self.scenario.spec.drones:  # a mission waits on its drone: a thread each
-            t = threading.Thread(target=self.mission_thread, args=(d,), daemon=True,
-                                 name=f"drone-{d.id}")
-            self._missions.append(t)
-            t.start()
+        if self.clients:
+            self.missions = [Mission(d, self.clients[d.id], world.cavs.get(d.deliver_to)
+                                     if d.deliver_to else None, clock.now_ns())
+                             for d in self.scenario.spec.drones]
+            lane = clock.lane("missions")
+            self._lanes.append(lane)
+            self._timers.append(clock.every(MISSION_STEP_NS, lane.submit, self._step_missions,
+                                            first_ns=clock.now_ns()))
 
     def _supervise(self) -> None:
         """The safety monitor at 20 Hz, status at 2 Hz, until the run ends."""
@@ -299,44 +304,11 @@ class Mainframe:
                                                self._read_clocks, lane))
 
     # --- deliveries ---------------------------------------------------------------------
-    def mission_thread(self, drone: DroneSpec) -> None:
-        """Fly drone to its car: take off at the start, and once the car has a zone plan,
-        meet it at a point and time on that plan (`mainframe.delivery`)."""
-        assert self.world is not None
-        stop = self.stop_run
-        client = DroneClient(self.link, drone.id)
-        try:
-            client.wait_ready(30.0)
-        except TimeoutError as exc:
-            log.error("drone %s: %s", drone.id, exc)
-            return
-        takeoff = client.takeoff(drone.height)
-        if not drone.deliver_to:
-            return
-        cav = self.world.cavs[drone.deliver_to]
-        airborne = DroneModel(takeoff_s=0.0)
-        meet = None
-        while not stop.is_set():
-            plan = cav.plan
-            if plan is not None:
-                meet = rendezvous(plan, cav.path, (drone.x, drone.y), self.clock.now_ns(),
-                                  airborne)
-                if meet is not None:
-                    break
-            stop.wait(0.05)
-        if meet is None:
-            return
-        if takeoff.wait(30.0).outcome != "completed":
-            log.error("drone %s: take-off %s", drone.id, takeoff.reason)
-            return
-        log.info("drone %s meets car %s at (%.2f, %.2f) in %.1f s", drone.id, cav.id, meet.x,
-                 meet.y, (meet.t_ns - self.clock.now_ns()) / NS)
-        handle = client.land_on_car(f"car{cav.id}", meet.x, meet.y, meet.t_ns)
-        try:
-            result = handle.wait(60.0)
-            log.info("drone %s: delivery %s %s", drone.id, result.outcome, result.reason)
-        except TimeoutError:
-            log.error("drone %s: no outcome of the delivery", drone.id)
+    def _step_missions(self) -> None:
+        now = self.clock.now_ns()
+        for m in self.missions:
+            if m.state != "done":
+                m.step(now)
 
     def _publish_status(self, now: int) -> None:
         world = self.world
@@ -458,8 +430,6 @@ def run(args: argparse.Namespace) -> int:
         while not stop.is_set() and mf.stopped_reason:
             stop.wait(0.5)  # keep the e-stop standing until the runner ends us
         mf.end()
-        for t in mf._missions:
-            t.join(timeout=2.0)
     return 0
 
 

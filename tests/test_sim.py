@@ -13,6 +13,7 @@ from typing import Any
 import pytest
 from mcap.reader import make_reader
 
+from driver_station.sessionlog import read_session
 from lab.cli import main
 from lab.runner import experiment
 from mainframe.scenario import load_scenario
@@ -113,3 +114,23 @@ def test_what_sim_cannot_run_is_one_line_naming_the_file_and_field(tmp_path, cap
     assert main(["run", path, "--mode", "sim", "--out", str(tmp_path / "out")]) == 2
     (line,) = capsys.readouterr().err.strip().splitlines()
     assert path in line and field in line
+
+
+def test_a_drone_meets_its_car_in_sim(tmp_path):
+    """The drones' emulators and aerial agents on in-process MAVLink, the mainframe's mission
+    on the clock."""
+    res = experiment(load_scenario("delivery"), [2], tmp_path, "sim", plots=False)
+    d = res["delivery"]
+    assert d["success"], d
+    assert d["rendezvous_error_m"] <= 0.1 and d["wait_s"] >= 0.0 and d["flight_s"] > 0.0
+    assert res["summary"]["collisions"] == 0
+
+
+def test_a_scripted_human_drives_through_its_station_in_sim(tmp_path):
+    res = experiment(load_scenario("mixed"), [1], tmp_path, "sim", plots=False)
+    s = res["summary"]
+    assert s["collisions"] == 0 and s["vmin"] >= 0.05, s
+    assert {v["id"] for v in res["vehicles"]} == {"1", "2", "5", "7", "8"}  # the CAVs
+    data = read_session(tmp_path / "logs" / "session-run1-car4.mcap")
+    assert len(data.commands) > 1000  # 50 Hz while it drove
+    assert data.own[-1][1:3] != data.own[0][1:3]  # and the car went where it was driven
