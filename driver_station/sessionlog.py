@@ -3,8 +3,9 @@
 Layout: the usual `minicity` metadata record (prefix, start, host, command line, plus the
 session's car, station, driver, scenario, map and input, so a killed station still leaves
 them), one channel per key exactly as the experiment recorder writes them — the station's own
-`vehicle/<car>/manual` commands as sent, the car's `vehicle/<car>/status`, every
-`mocap/<body>` pose, `estop`, the station's `station/<id>/status` — with each message's JSON
+`vehicle/<car>/manual` commands as sent, the car's `vehicle/<car>/status`, its own car's
+`mocap/<body>` poses and the mocap scene (every other body, 20 Hz), `estop`, the station's
+`station/<id>/status` — with each message's JSON
 Schema, log time = when the station received (or sent) it; and at the end a metadata record
 `session` with the same fields plus `start_ns`, `end_ns` and the command count. The MCAP
 writer is not thread-safe: Zenoh's callbacks queue messages and one writer thread owns it.
@@ -30,8 +31,8 @@ from driver_station.tracks import car_id
 from minicity.geometry import quaternion_yaw
 from minicity.mcaplog import McapLog
 from schemas import codec
-from schemas.keys import ESTOP, MANUAL, MOCAP, STATUS, Keys
-from schemas.vehicle import EStop, ManualCommand, MocapPose, VehicleStatus
+from schemas.keys import ESTOP, MANUAL, MOCAP, SCENE, STATUS, Keys
+from schemas.vehicle import EStop, ManualCommand, MocapPose, MocapScene, VehicleStatus
 
 log = logging.getLogger("minicity.station.session")
 SESSION_METADATA = "session"  # the metadata record written when a session ends
@@ -145,6 +146,11 @@ def _take(data: SessionData, topic: Any, params: dict[str, str], payload: bytes,
             data.own.append(pose)
         elif (cid := car_id(m.body)) is not None:
             data.others.setdefault(cid, []).append(pose)
+    elif topic is SCENE:
+        scene: MocapScene = codec.decode(payload, MocapScene)
+        for b in scene.bodies:
+            if b.body != own_body and (cid := car_id(b.body)) is not None:
+                data.others.setdefault(cid, []).append((b.capture_ns, b.x, b.y, b.yaw))
     elif topic is STATUS and params.get("car") == data.car:
         st: VehicleStatus = codec.decode(payload, VehicleStatus)
         data.status.append((st.header.stamp_ns, st.v, st.mode))

@@ -38,10 +38,10 @@ from minicity.clock import Timer
 from minicity.geometry import quaternion_yaw
 from minicity.link import Link
 from schemas import codec
-from schemas.keys import ESTOP, MANUAL, MOCAP, RUN_CONTROL, STATION_STATUS, STATUS
+from schemas.keys import ESTOP, MANUAL, MOCAP, RUN_CONTROL, SCENE, STATION_STATUS, STATUS
 from schemas.mainframe import RunControl
 from schemas.station import StationStatus
-from schemas.vehicle import EStop, ManualCommand, MocapPose, VehicleStatus
+from schemas.vehicle import EStop, ManualCommand, MocapPose, MocapScene, VehicleStatus
 
 log = logging.getLogger("minicity.station")
 NS = 1_000_000_000
@@ -102,7 +102,10 @@ class StationShell:
         self.manual = link.publisher(MANUAL, car=opts.car)
         self.estop = link.publisher(ESTOP)
         self.status_pub = link.publisher(STATION_STATUS, station=opts.station)
-        self.subscriptions = [link.subscribe(MOCAP, self.on_mocap),
+        # its own car's every pose; the others from the 20 Hz scene (every body in one
+        # message: at 60 bodies their poses would be 6,000 messages a second)
+        self.subscriptions = [link.subscribe(MOCAP, self.on_mocap, body=opts.body),
+                              link.subscribe(SCENE, self.on_scene),
                               link.subscribe(STATUS, self.on_status, car=opts.car),
                               link.subscribe(ESTOP, self.on_estop)]
         if opts.start_s is not None:
@@ -118,6 +121,15 @@ class StationShell:
                 if m.body == self.o.body:
                     self.core.on_pose(m.capture_ns)
         self.session.record(self.keys.key(MOCAP, body=m.body), codec.encode(m), now)
+
+    def on_scene(self, scene: MocapScene) -> None:
+        now = self.clock.now_ns()
+        with self.lock:
+            for b in scene.bodies:
+                if b.body != self.o.body:
+                    self.tracks.on_state(b.body, b.capture_ns, b.x, b.y, b.yaw, b.v, now)
+        self.session.record(self.keys.key(SCENE, bridge=scene.header.source.rpartition("/")[2]),
+                            codec.encode(scene), now)
 
     def on_status(self, st: VehicleStatus) -> None:
         now = self.clock.now_ns()

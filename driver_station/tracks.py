@@ -1,5 +1,6 @@
-"""Every body the station sees, from its mocap poses: where it is, where it points and how fast
-it goes (from its displacement over a short window, as the poses carry no speed). Pure."""
+"""Every body the station sees: its own car from its mocap poses (where it is, where it points,
+how fast it goes from its displacement over a short window, as the poses carry no speed), the
+others from the mocap scene (which carries their speed). Pure."""
 
 from __future__ import annotations
 
@@ -50,6 +51,16 @@ class Tracks:
                     dx, dy = x - x0, y - y0
                     v = (dx * math.cos(yaw) + dy * math.sin(yaw)) / dt
                 break
+        self.bodies[body] = BodyState(body, t_ns, rx_ns, x, y, yaw, v)
+
+    def on_state(self, body: str, t_ns: int, x: float, y: float, yaw: float, v: float,
+                 rx_ns: int) -> None:
+        """A body as the mocap scene gives it, speed included; an older one is ignored."""
+        if not all(math.isfinite(f) for f in (x, y, yaw, v)):
+            return
+        last = self.bodies.get(body)
+        if last is not None and t_ns <= last.t_ns:
+            return
         self.bodies[body] = BodyState(body, t_ns, rx_ns, x, y, yaw, v)
 
     def get(self, body: str) -> BodyState | None:

@@ -223,13 +223,15 @@ class World:
         best, lead = math.inf, None
         path = cav.path
         front = cav.s + cav.params.front_offset
+        x, y, reach2 = cav.x, cav.y, LOOK_AHEAD * LOOK_AHEAD
         for other in self.cavs.values():
             if other is cav or not other.pose_ns:
                 continue
             if other.path_id == cav.path_id:
                 s_other = other.s
             else:
-                if math.hypot(other.x - cav.x, other.y - cav.y) > LOOK_AHEAD:
+                dx, dy = other.x - x, other.y - y
+                if dx * dx + dy * dy > reach2:  # the cheap test first: most cars are far
                     continue
                 pr = path.project(other.x, other.y, other.yaw, hint=cav.s,
                                   window=(0.1, LOOK_AHEAD))

@@ -37,15 +37,19 @@ def obstacle_ahead(path: Path, s: float, me: BodyState, bodies: list[BodyState],
     ahead of `me` (at path s); (inf, 0) if none. A stale position is conservative for a car
     ahead that moves on; a body crossing the lane has no speed along it."""
     best, best_v = math.inf, 0.0
-    mine = corners(me.x, me.y, me.yaw)
+    mine: list[tuple[float, float]] | None = None
+    reach2 = (p.look_ahead + LAB_CAR.length) ** 2
+    oldest = now_ns - p.max_age_s * NS
+    mx, my = me.x, me.y
     for b in bodies:
-        if b.body == me.body or (now_ns - b.capture_ns) / NS > p.max_age_s:
-            continue
-        if math.hypot(b.x - me.x, b.y - me.y) > p.look_ahead + LAB_CAR.length:
+        dx, dy = b.x - mx, b.y - my
+        if dx * dx + dy * dy > reach2 or b.body == me.body or b.capture_ns < oldest:
             continue
         pr = path.project(b.x, b.y, None, hint=s, window=(0.0, p.look_ahead))
         if pr.distance > p.half_width or path.delta(s, pr.s) <= 0.0:
             continue  # out of the lane, or beside or behind the rear axle: not ahead
+        if mine is None:
+            mine = corners(mx, my, me.yaw)
         gap = body_gap(mine, corners(b.x, b.y, b.yaw))
         if gap < best:
             best = gap

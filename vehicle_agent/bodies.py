@@ -32,20 +32,24 @@ def _overlap(p: list[tuple[float, float]], q: list[tuple[float, float]]) -> bool
     return True
 
 
-def _seg_dist(a: tuple[float, float], b: tuple[float, float], p: tuple[float, float]) -> float:
-    dx, dy = b[0] - a[0], b[1] - a[1]
-    t = ((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / (dx * dx + dy * dy)
-    t = min(1.0, max(0.0, t))
-    return math.hypot(a[0] + t * dx - p[0], a[1] + t * dy - p[1])
-
-
 def body_gap(p: list[tuple[float, float]], q: list[tuple[float, float]]) -> float:
-    """Distance between two car bodies [m]; 0 when they overlap."""
+    """Distance between two car bodies [m]; 0 when they overlap: the least distance from a
+    corner of one to an edge of the other (written out: the emergency brake and the safety
+    monitor measure every pair of nearby cars with it, many thousand times a second)."""
     if _overlap(p, q):
         return 0.0
-    best = math.inf
+    best2 = math.inf
     for poly, other in ((p, q), (q, p)):
         for i in range(4):
-            for pt in other:
-                best = min(best, _seg_dist(poly[i], poly[(i + 1) % 4], pt))
-    return best
+            ax, ay = poly[i]
+            bx, by = poly[(i + 1) % 4]
+            dx, dy = bx - ax, by - ay
+            inv = 1.0 / (dx * dx + dy * dy)
+            for px, py in other:
+                t = ((px - ax) * dx + (py - ay) * dy) * inv
+                t = 0.0 if t < 0.0 else 1.0 if t > 1.0 else t
+                ex, ey = ax + t * dx - px, ay + t * dy - py
+                d2 = ex * ex + ey * ey
+                if d2 < best2:
+                    best2 = d2
+    return math.sqrt(best2)

@@ -9,11 +9,19 @@ Ornstein–Uhlenbeck process. Seeded; pure; integrate it at ≥ 200 Hz.
 
 from __future__ import annotations
 
+import functools
 import math
 import random
 from dataclasses import dataclass, field
 
 from vehicle_agent.car import LAB_CAR, CarParams
+
+
+@functools.lru_cache(maxsize=64)
+def _ou_step(tau: float, dt: float) -> tuple[float, float]:
+    """(decay, spread) of an OU step of `dt` (the physics' steps are mostly of one length)."""
+    decay = math.exp(-dt / tau)
+    return decay, math.sqrt(1.0 - decay * decay)
 
 
 @dataclass(frozen=True, slots=True)
@@ -42,8 +50,8 @@ class Body:
 
     def _ou(self, value: float, tau: float, dt: float) -> float:
         """One exact step of a unit-variance Ornstein–Uhlenbeck process."""
-        decay = math.exp(-dt / tau)
-        return value * decay + math.sqrt(1.0 - decay * decay) * self.rng.gauss(0.0, 1.0)
+        decay, spread = _ou_step(tau, dt)
+        return value * decay + spread * self.rng.gauss(0.0, 1.0)
 
     def step(self, dt: float, wheel_speed: float, servo_angle: float) -> None:
         p = self.params

@@ -41,6 +41,7 @@ class VirtualCar:
     received: int = 0
     t: float | None = None  # [s] the physics is integrated up to here
     _next: dict[str, float] = field(default_factory=dict)
+    _next_any: float = -math.inf  # the earliest of `_next`: nothing is due before it
     _servo_counter: int = 0
 
     def receive(self, msg: can.Message, now: float) -> list[can.Message]:
@@ -95,6 +96,8 @@ class VirtualCar:
 
     def due_frames(self, now: float) -> list[can.Message]:
         """Status frames whose period has come round."""
+        if now < self._next_any:
+            return []
         out: list[can.Message] = []
         p, m = self.params, self.motor
         for name, hz in (("status", p.status_hz), ("status4", p.status4_hz),
@@ -125,4 +128,5 @@ class VirtualCar:
                     Failsafe=int(self.servo.failsafe), Enabled=int(self.servo.enabled),
                     Counter=self._servo_counter,
                 ))
+        self._next_any = min(self._next.values(), default=math.inf)
         return out
