@@ -240,7 +240,7 @@ class Mainframe:
             self.cavs[cid] = shell
             # staggered, so that the cars' idle steps do not all come at once
             first = clock.now_ns() + (i * TICK_NS) // max(1, len(world.cavs))
-            self._timers.append(clock.every(TICK_NS, lane.submit, shell.tick, first_ns=first))
+            self._timers.append(clock.every(TICK_NS, shell.maybe_tick, first_ns=first))
         if world.baselines:
             lane = clock.lane("baselines")
             self._lanes.append(lane)
@@ -356,6 +356,14 @@ class CavShell:
             self._track(now)
         elif not self._handover(now) and now - self._last_step >= STEP_GAP_NS:
             self._step(now)
+
+    def maybe_tick(self) -> None:
+        """From the clock: hand the tick to the car's lane only when it has work (in hil each
+        hand-off wakes a thread; while poses come, there is none)."""
+        cav, now = self.cav, self.clock.now_ns()
+        if (self.state != "auto" or cav.manual or cav.agent_gone or self._logged < len(cav.events)
+                or (now - self._last_step >= TICK_NS and now - self._last_pose < POSE_STALE_NS)):
+            self.lane.submit(self.tick)
 
     def tick(self) -> None:
         if self.mf.stop_run.is_set():
