@@ -28,7 +28,7 @@ from lab.deployment import Site, site_of
 from lab.localnet import LocalNet
 from lab.process_faults import ProcessFaultSchedule
 from lab.security import private_lab, write_lab
-from lab.sim import EPOCH_NS, SimProc, SimRun, simulate
+from lab.sim import DONE_HOLD_S, EPOCH_NS, LEAD_S, SimProc, SimRun, simulate
 from mainframe.plots import plot_all
 from mainframe.results import compute, read_log
 from mainframe.scenario import Scenario, load_scenario
@@ -47,7 +47,6 @@ from vehicle_agent.bus import open_car_bus
 
 log = logging.getLogger("minicity.run")
 NS = 1_000_000_000
-LEAD_S = 1.5  # [s] between the start command and the first car's start
 
 
 class RunFailedError(MinicityError):
@@ -420,7 +419,7 @@ def _progress(scenario: Scenario, epoch: int, status: list[MainframeStatus],
                                  safety_stop=True)
         if st is not None and st.done >= st.total:
             done_since = done_since or time.monotonic()
-            if time.monotonic() - done_since > 1.0:
+            if time.monotonic() - done_since > DONE_HOLD_S:
                 break
         if st is not None and (tty or time.monotonic() - last_line > 5.0):
             last_line = time.monotonic()

@@ -6,11 +6,10 @@ parsed by its own command's parser, and its command's `start(args, host, stack)`
 (`minicity.host.Host.sim`), so every shell runs as it does in hil: the agents' step rule, the
 emulators' physics and truth, the bridge's camera model, plausibility and health, the
 mainframe's CAV shells and coordinators, the recorder. Messages move through the in-process
-transport (fault rules and all), CAN frames and MAVLink datagrams through in-process buses
-and sockets, as events of one
-virtual clock: a run repeats exactly, faster than real time. A process fault acts on a node:
-kill (its calls and declarations vanish), stop/continue (its calls wait), restart (a fresh
-start of the same command).
+transport (fault rules and all), CAN frames and MAVLink datagrams through in-process buses and
+sockets, as events of one virtual clock: a run repeats exactly, faster than real time. A
+process fault acts on a node: kill (its calls and declarations vanish), stop/continue (its
+calls wait), restart (a fresh start of the same command).
 """
 
 from __future__ import annotations
@@ -21,6 +20,8 @@ from collections.abc import Callable
 from contextlib import ExitStack
 from dataclasses import dataclass
 
+from lab.cli import COMMANDS, build_parser
+from lab.process_faults import MAINFRAME_GONE_S
 from mainframe.scenario import ProcessFault, Scenario
 from mainframe.world import World
 from minicity.clock import NS, VirtualClock
@@ -40,19 +41,11 @@ from schemas.mainframe import MainframeStatus, RunControl
 log = logging.getLogger("minicity.sim")
 EPOCH_NS = 1_800_000_000 * NS  # the virtual clock's first run's t = 0 (a fixed date: runs repeat)
 BOOT_NS = 500_000_000  # from the processes' start to the runner's start command
-LEAD_S = 1.5  # [s] between the start command and the first car's start (as in hil)
-DONE_HOLD_NS = NS  # every CAV done this long: the run ends (as in hil)
-MAINFRAME_GONE_NS = 3 * NS  # the run ends this long after its mainframe was killed (as in hil)
-# the commands whose shells run on a virtual clock, with their module
-SIM_COMMANDS = {
-    "emulator": "vehicle_agent.emulator_cli",
-    "agent": "vehicle_agent.agent_cli",
-    "mocap": "mocap_bridge.cli",
-    "mainframe": "mainframe.mainframe_cli",
-    "drone-emulator": "drones.emulator.cli",
-    "aerial-agent": "drones.agent.cli",
-    "drive": "driver_station.drive_cli",
-}
+LEAD_S = 1.5  # [s] between the start command and the first car's start (hil's too)
+DONE_HOLD_S = 1.0  # [s] every CAV done this long: the run ends (hil's too)
+# the commands whose shells run on a virtual clock (each module's `start`)
+SIM_COMMANDS = frozenset({"emulator", "agent", "mocap", "mainframe", "drone-emulator",
+                          "aerial-agent", "drive"})
 
 
 @dataclass(frozen=True, slots=True)
@@ -118,15 +111,13 @@ class SimRun:
     def _finished(self) -> bool:
         now = self.clock.now_ns()
         return now >= self.end_ns or (self.done_since is not None
-                                      and now - self.done_since > DONE_HOLD_NS)
+                                      and now - self.done_since > DONE_HOLD_S * NS)
 
     def start(self, name: str) -> None:
         """Start process `name` on a fresh node (its first start, or a restart)."""
-        from lab.cli import build_parser  # the commands' own parsers
-
         argv = [*self.procs[name].argv, "--prefix", self.prefix]
-        args = build_parser(argv).parse_args(argv)
-        module = importlib.import_module(SIM_COMMANDS[argv[0]])
+        args = build_parser(argv).parse_args(argv)  # the command's own parser
+        module = importlib.import_module(COMMANDS[argv[0]][0])
         stack = ExitStack()
         self.stacks[name] = stack
         self.started[name] = module.start(args, Host.sim(self.net, self.can, name, self.udp),
@@ -175,7 +166,7 @@ class SimRun:
         if f.action == "restart":
             self.clock.call_after(f.for_s, self._restart, f.process, announce)
         elif f.process == "mainframe":
-            self.end_ns = min(self.end_ns, self.clock.now_ns() + MAINFRAME_GONE_NS)
+            self.end_ns = min(self.end_ns, self.clock.now_ns() + round(MAINFRAME_GONE_S * NS))
 
     def _resume(self, name: str, announce: Callable[[str], None]) -> None:
         announce(f"resume {name}")

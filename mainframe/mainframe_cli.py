@@ -98,6 +98,7 @@ class Mainframe:
         self.monitor = SafetyMonitor()
         self.cavs: dict[str, CavShell] = {}
         self._timers: list[Timer] = []
+        self._clock_timer: Timer | None = None  # the next clock reading (one at a time)
         self._lanes: list[Lane] = []
         self.clients = {d.id: DroneClient(link, d.id) for d in scenario.spec.drones}
         self.missions: list[Mission] = []
@@ -284,8 +285,9 @@ class Mainframe:
         self.finished.set()
 
     def _halt(self) -> None:
-        for t in self._timers:
-            t.cancel()
+        for t in [*self._timers, self._clock_timer]:
+            if t is not None:
+                t.cancel()
         for lane in self._lanes:
             lane.close()
         self._timers, self._lanes = [], []
@@ -300,8 +302,8 @@ class Mainframe:
         now = self.clock.now_ns()
         for host, c in best.items():
             self.monitor.on_clock(host, c.offset_ns, now)
-        self._timers.append(self.clock.call_at(max(now, begun + CLOCK_PERIOD_NS), lane.submit,
-                                               self._read_clocks, lane))
+        self._clock_timer = self.clock.call_at(max(now, begun + CLOCK_PERIOD_NS), lane.submit,
+                                               self._read_clocks, lane)
 
     # --- deliveries ---------------------------------------------------------------------
     def _step_missions(self) -> None:
