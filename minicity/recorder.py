@@ -5,7 +5,8 @@ are stored as they came off the wire. log_time is the receive time (when the wri
 sample from Zenoh's queue, normally within a millisecond of arrival), publish_time the sender's
 creation time from the message header, sequence its sequence number. One writer thread owns the
 MCAP writer (it is not thread-safe), pulls samples from Zenoh's queue, and closes a zstd chunk at
-least every `flush_s`, so after a `kill -9` the file is readable up to its last chunk.
+least every `flush_s`, so after a `kill -9` the file is readable up to its last chunk. On a
+transport without threads (sim) each sample is written as it is delivered, at virtual time.
 """
 
 from __future__ import annotations

@@ -6,6 +6,7 @@ one loop — wait for the source's next event, take what is ready, let the core
 `mocap/{body}` (and, decimated, as Foxglove poses and transforms on `viz/pose/{body}` and
 `viz/tf/{body}`), and publish the health report on `health/mocap/{id}`. It prints one JSON
 line when ready and one with its counters when it stops (SIGINT/SIGTERM or `--duration`).
+In `--mode sim` (`start`) the same shell is stepped by the virtual clock instead of its loop.
 """
 
 from __future__ import annotations

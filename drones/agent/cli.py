@@ -9,7 +9,8 @@ speaks first (HEARTBEAT at 1 Hz from the start) so a `udpin` vehicle learns wher
 The main thread sleeps in `select` on the MAVLink socket and steps the core at `--rate`;
 commands are handled in Zenoh's thread the moment they arrive, so a go-to's setpoint leaves
 within the same callback. Status goes out on `drone/<id>/status` at 10 Hz. It prints one JSON
-line when ready and one with its counters when it stops.
+line when ready and one with its counters when it stops. In `--mode sim` (`start`) the clock
+steps the same shell, its datagrams on an in-process socket.
 """
 
 from __future__ import annotations

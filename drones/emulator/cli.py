@@ -8,7 +8,8 @@ behind a telemetry link. The autopilot core (`autopilot.py`) and the airframe
 process sleeps in `select` on its socket, so a packet is taken the moment it arrives. The
 airframe's ground truth goes out on `<prefix>/truth/drone<id>` for the mocap emulator; on
 Zenoh it listens to nothing: it is hardware. It prints one JSON line when ready and one with
-its counters when it stops.
+its counters when it stops. In `--mode sim` (`start`) the same shell is stepped by the virtual
+clock, its datagrams on an in-process socket.
 """
 
 from __future__ import annotations
