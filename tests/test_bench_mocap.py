@@ -38,3 +38,14 @@ def test_bad_arguments_are_one_line_and_exit_2(args):
     r = minicity("bench", "mocap", *args, "--json")
     assert r.returncode == 2
     assert len(r.stderr.strip().splitlines()) == 1 and args[0] in r.stderr
+
+
+def test_a_window_with_no_whole_second_still_has_a_rate():
+    """About 2 s of captures may hold no whole second (10.005–11.995 s): the rate is then
+    each body's frames over the span (it made the report a traceback in a CI run)."""
+    from lab.bench.mocap import _rates
+
+    ns, ms = 1_000_000_000, 1_000_000
+    frames = [(0, f"car{b}", k, 10 * ns + 5 * ms + k * 10 * ms, 0) for b in range(3)
+              for k in range(199)]
+    assert _rates(frames, 100.0) == [100, 100, 100]

@@ -64,14 +64,23 @@ def _config(bodies: int, rate: float, latency_ms: float, viz_rate: float) -> str
 
 
 def _rates(samples: list[tuple[int, str, int, int, int]], rate: float) -> list[int]:
-    """Frames per body in each whole second of capture time (the first and last cut off)."""
+    """Frames per body in each whole second of capture time (the first and last cut off). A
+    window of about 2 s may hold no whole second (10.005–11.995 s): then each body's frames
+    over the span, as a rate (never nothing, so the report is always whole)."""
     per: dict[tuple[str, int], int] = defaultdict(int)
     seconds = [capture // 1_000_000_000 for _, _, _, capture, _ in samples]
     first, last = min(seconds) + 1, max(seconds) - 1
+    bodies = {body for _, body, _, _, _ in samples}
+    if first > last:
+        captures = [capture for _, _, _, capture, _ in samples]
+        span_s = (max(captures) - min(captures)) / 1e9 + 1.0 / rate
+        counts: dict[str, int] = defaultdict(int)
+        for _, body, _, _, _ in samples:
+            counts[body] += 1
+        return [round(counts[b] / span_s) for b in bodies]
     for (_, body, _, _, _), sec in zip(samples, seconds, strict=True):
         if first <= sec <= last:
             per[body, sec] += 1
-    bodies = {body for _, body, _, _, _ in samples}
     return [per.get((b, sec), 0) for b in bodies for sec in range(first, last + 1)]
 
 
