@@ -27,7 +27,7 @@ from typing import Any
 from drones.agent.core import AerialCore, AgentParams
 from drones.agent.mavlink import AgentMavlink
 from drones.mavlink_udp import MavlinkUdp, default_endpoint, parse_endpoint
-from minicity.clock import Timer
+from drones.shell import MavlinkShell
 from minicity.config import add_link_args, link_config
 from minicity.errors import InputError
 from minicity.host import Host
@@ -103,7 +103,7 @@ def _origin(text: str | None) -> tuple[float, float, float] | None:
     return lat, lon, alt
 
 
-class AgentShell:
+class AgentShell(MavlinkShell):
     """Wires the core to Zenoh and the MAVLink socket; owns the loop's timing."""
 
     def __init__(self, core: AerialCore, bridge: AgentMavlink, udp: MavlinkUdp, link: Link,
@@ -118,7 +118,6 @@ class AgentShell:
         self.lock = threading.Lock()
         self._next_beat = self._next_status = 0
         self._was_ok = False
-        self._timer: Timer | None = None
         drone = core.p.drone
         self.results = link.publisher(DRONE_RESULT, drone=drone)
         self.status = link.publisher(DRONE_STATUS, drone=drone)
@@ -186,15 +185,6 @@ class AgentShell:
         if now >= self._next_status:
             self._next_status = now + STATUS_PERIOD_NS
             self.status.put(self._status(now))
-
-    def start(self) -> None:
-        """On the clock (sim): a step every period, datagrams as they arrive."""
-        self.udp.sock.on_readable = self.on_readable
-        self._timer = self.clock.every(self.period_ns, self.tick, first_ns=self.clock.now_ns())
-
-    def stop(self) -> None:
-        if self._timer is not None:
-            self._timer.cancel()
 
     def run(self, stop: threading.Event) -> None:
         """The wall clock's driver (hil): sleep in `select` on the socket until the next step."""

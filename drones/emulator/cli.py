@@ -31,7 +31,8 @@ from drones.emulator.autopilot import Autopilot, AutopilotParams
 from drones.emulator.dynamics import Drone, DroneParams
 from drones.emulator.vehicle import VehicleMavlink
 from drones.mavlink_udp import Endpoint, MavlinkUdp, default_endpoint, parse_endpoint
-from minicity.clock import Clock, Timer
+from drones.shell import MavlinkShell
+from minicity.clock import Clock
 from minicity.config import add_link_args, link_config
 from minicity.errors import InputError
 from minicity.host import Host
@@ -96,7 +97,7 @@ def _endpoint(args: argparse.Namespace) -> Endpoint:
     return endpoint
 
 
-class DroneShell:
+class DroneShell(MavlinkShell):
     """The autopilot and airframe between the MAVLink socket and the link: `on_readable` takes
     what arrived (and answers at once), `tick` steps the physics one period."""
 
@@ -111,7 +112,6 @@ class DroneShell:
         self.period_ns = round(NS / physics_hz)
         self.truth_every = max(1, round(physics_hz / truth_hz))
         self._ticks = 0
-        self._timer: Timer | None = None
 
     def on_readable(self) -> None:
         now = self.clock.now_ns()
@@ -127,15 +127,6 @@ class DroneShell:
             x, y, z, yaw, v = self.vehicle.truth()
             self.truth.put(TruthPose(self.truth.header(now), self.body, x, y, yaw, v=v, z=z))
         self._ticks += 1
-
-    def start(self) -> None:
-        """On the clock (sim): a tick every period, datagrams as they arrive."""
-        self.udp.sock.on_readable = self.on_readable
-        self._timer = self.clock.every(self.period_ns, self.tick, first_ns=self.clock.now_ns())
-
-    def stop(self) -> None:
-        if self._timer is not None:
-            self._timer.cancel()
 
     def run(self, stop: threading.Event) -> None:
         """The wall clock's driver (hil): sleep in `select` on the socket until the next tick."""
