@@ -238,6 +238,7 @@ class VirtualClock(Clock):
         self._heap: list[tuple[int, int, Timer]] = []
         self._soon: deque[Timer] = deque()
         self._order = itertools.count()
+        self.calls = 0  # calls made so far: what a simulated second costs is counted in these
 
     def now_ns(self) -> int:
         return self._now
@@ -271,6 +272,7 @@ class VirtualClock(Clock):
         deliveries made for now, and a queue costs less than the heap)."""
         heap, soon = self._heap, self._soon
         pop, popleft = heapq.heappop, soon.popleft
+        calls = 0
         while True:
             if heap and heap[0][0] <= self._now:
                 timer = pop(heap)[2]
@@ -291,10 +293,13 @@ class VirtualClock(Clock):
                     node._parked.append(timer)
                     continue
             _call(timer)
+            calls += 1
             if timer.period_ns and not timer.cancelled:
                 self._push(timer, timer.next_after(self._now))
             if stop is not None and stop():
+                self.calls += calls
                 return
+        self.calls += calls
         self._now = max(self._now, end_ns)
 
 

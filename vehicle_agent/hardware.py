@@ -39,6 +39,7 @@ class VirtualCar:
     body: Body = field(default_factory=Body)
     rejected: int = 0  # frames that were not ours or did not decode
     received: int = 0
+    steps: int = 0  # physics steps integrated
     t: float | None = None  # [s] the physics is integrated up to here
     _next: dict[str, float] = field(default_factory=dict)
     _next_any: float = -math.inf  # the earliest of `_next`: nothing is due before it
@@ -71,6 +72,7 @@ class VirtualCar:
         return []
 
     def step(self, dt: float, now: float) -> None:
+        self.steps += 1
         self.motor.step(dt, now)
         self.servo.step(dt, now)
         self.body.step(dt, self.motor.state.v, self.servo.angle)

@@ -27,6 +27,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "aerial": ("lab.bench.aerial", "Zenoh command → MAVLink setpoint latency, N drones"),
     "fleet": ("lab.bench.fleet", "50 cars + 10 drones in real time: deadlines, mocap, log"),
     "sim": ("lab.bench.sim", "the lab's full size in sim: real-time factor, CPU per car"),
+    "floor": ("lab.bench.floor", "the least a simulated car-second costs, beside the budget"),
     "host": ("lab.bench.host", "what this machine charges for waking a process"),
 }
 

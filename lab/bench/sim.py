@@ -7,7 +7,9 @@ process on the virtual clock, for `--seconds` of simulated time. Keys (contract)
 - `cpu_s_per_car_s`: this process's CPU seconds per car per simulated second;
 - `collisions`: from the run's log, as results.json counts them;
 - `deadline_hit`: the agents' control periods on time (virtual time), over every car;
-- `cars`, `drones`, `humans`: what ran.
+- `cars`, `drones`, `humans`: what ran;
+- `per_car_s`: what a car-second of simulated time took in calls, messages, frames and steps
+  (`bench floor` prices them).
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import os
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 from lab.bench import emit
 from lab.bench.fleet import city
@@ -25,6 +28,7 @@ from mainframe.results import compute, read_log
 from mainframe.scenario import load_scenario
 from minicity.errors import InputError
 from vehicle_agent.agent_cli import AgentShell
+from vehicle_agent.emulator_cli import EmulatorShell
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -49,34 +53,48 @@ def check(args: argparse.Namespace) -> None:
 
 def run(args: argparse.Namespace) -> int:
     check(args)
+    emit({"bench": "sim", **measure(args.cars, args.drones, args.humans, args.seconds, args.out)})
+    return 0
+
+
+def measure(cars: int, drones: int, humans: int, seconds: float,
+            keep: str | None = None) -> dict[str, Any]:
+    """One run of the generated city in sim: the keys above, and what a car-second took
+    (`per_car_s`: the clock's calls, recorded messages, CAN frames, physics steps)."""
     with tempfile.TemporaryDirectory(prefix="minicity-sim-") as tmp:
-        out = Path(args.out or tmp)
+        out = Path(keep or tmp)
         out.mkdir(parents=True, exist_ok=True)
-        scenario = load_scenario(str(city(args.cars, args.drones, args.seconds, out,
-                                          humans=args.humans)))
+        scenario = load_scenario(str(city(cars, drones, seconds, out, humans=humans)))
         mcap = out / "run.mcap"
         wall, cpu = time.perf_counter(), time.process_time()
         (sim,) = run_sim(scenario, [1], out, mcap, None, f"sim{os.getpid()}")
         wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
         a, b = sim.window
         res = compute(scenario, read_log(mcap, f"sim{os.getpid()}", a, b), "sim", 1)
-    agents = [shell for started in sim.started.values() if isinstance(started, list)
-              for shell in started if isinstance(shell, AgentShell)]
+    shells = [shell for started in sim.started.values() if isinstance(started, list)
+              for shell in started]
+    agents = [s for s in shells if isinstance(s, AgentShell)]
     steps = sum(s.steps for s in agents)
     sim_s = (b - a) / 1e9
-    emit({
-        "bench": "sim",
-        "cars": args.cars,
-        "drones": args.drones,
-        "humans": args.humans,
+    car_s = cars * (sim.clock.now_ns() - sim.boot_ns) / 1e9  # the whole run, boot included
+    return {
+        "cars": cars,
+        "drones": drones,
+        "humans": humans,
         "sim_s": round(sim_s, 2),
         "wall_s": round(wall, 2),
         "realtime_factor": round(sim_s / wall, 2),
         "cpu_s": round(cpu, 2),
-        "cpu_s_per_car_s": round(cpu / (args.cars * sim_s), 5),
+        "cpu_s_per_car_s": round(cpu / (cars * sim_s), 5),
         "collisions": res["summary"]["collisions"],
         "completed": res["summary"]["completed"],
         "deadline_hit": round(sum(s.on_time for s in agents) / steps, 4) if steps else 0.0,
         "messages_recorded": res["summary"]["messages_recorded"],
-    })
-    return 0
+        "per_car_s": {
+            "clock_calls": round(sim.clock.calls / car_s, 1),
+            "messages_recorded": round(res["summary"]["messages_recorded"] / car_s, 1),
+            "can_frames": round(sum(s.can_rx + s.can_tx for s in agents) / car_s, 1),
+            "physics_steps": round(sum(s.car.steps for s in shells
+                                       if isinstance(s, EmulatorShell)) / car_s, 1),
+        },
+    }
