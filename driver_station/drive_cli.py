@@ -31,6 +31,7 @@ from driver_station.shell import CalibrationFailedError, Options, StationShell
 from mainframe.idm import TESTBED, IdmParams
 from mainframe.mapfile import load_map
 from mainframe.roadmap import RoadMap
+from minicity.arguments import Integer, Real, in_file, out_file
 from minicity.config import add_link_args, link_config
 from minicity.errors import InputError
 from minicity.host import Host
@@ -47,37 +48,39 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--map", required=True, help="map name or file")
     parser.add_argument("--input", choices=["joystick", "keyboard", "script"],
                         default="joystick", help="the driver (default: the first joystick)")
-    parser.add_argument("--mapping", metavar="FILE",
+    parser.add_argument("--mapping", type=in_file, metavar="FILE",
                         help="axis/button mapping (YAML); with --calibrate, where to write it")
     parser.add_argument("--calibrate", action="store_true",
                         help="calibrate the joystick first and write --mapping FILE")
     parser.add_argument("--driver-alias", default="anonymous", metavar="NAME",
                         help="the driver's alias in the session record")
-    parser.add_argument("--scenario", default="", metavar="NAME", help="scenario label")
-    parser.add_argument("--session-out", metavar="FILE.mcap",
+    parser.add_argument("--scenario", metavar="NAME", help="scenario label")
+    parser.add_argument("--session-out", type=out_file, metavar="FILE.mcap",
                         help="session file (default sessions/<time>-<station>-car<car>.mcap)")
     parser.add_argument("--headless", action="store_true",
                         help="no window (SDL's dummy video driver); joysticks still work")
-    parser.add_argument("--screenshot", metavar="FILE.png",
+    parser.add_argument("--screenshot", type=out_file, metavar="FILE.png",
                         help="where F12 (or the mapped button) saves the view; at the end "
                              "if the driver took none")
     parser.add_argument("--body", help="the car's mocap body (default car<car>)")
-    parser.add_argument("--rate", type=float, default=50.0, help="command rate [Hz]")
-    parser.add_argument("--duration", type=float, metavar="S", help="end the session after S s")
+    parser.add_argument("--rate", type=Real(1, 1000), default=50.0, help="command rate [Hz]")
+    parser.add_argument("--duration", type=Real(above=0), metavar="S",
+                        help="end the session after S s")
     parser.add_argument("--take-over", action="store_true",
                         help="request manual mode at once (the scripted driver always does)")
     parser.add_argument("--virtual-joystick", metavar="TIMELINE",
                         help="attach SDL's virtual joystick, moved by TIMELINE (YAML)")
     g = parser.add_argument_group("scripted human driver (--input script)")
     g.add_argument("--path", help="path of the map to follow (default: matched from the pose)")
-    g.add_argument("--seed", type=int, default=0, help="draws reaction and steering delays, "
+    g.add_argument("--seed", type=Integer(0), default=0, help="draws reaction and steering delays, "
                    "seeds the estimation noise")
-    g.add_argument("--v0", type=float, help=f"desired speed [m/s] (default {TESTBED.v0})")
-    g.add_argument("--reaction-s", type=float,
+    g.add_argument("--v0", type=Real(above=0, hi=5),
+                   help=f"desired speed [m/s] (default {TESTBED.v0})")
+    g.add_argument("--reaction-s", type=Real(0, 10),
                    help=f"reaction time [s] (default: drawn in {REACTION_RANGE})")
-    g.add_argument("--steer-delay-s", type=float,
+    g.add_argument("--steer-delay-s", type=Real(0, 10),
                    help=f"steering delay [s] (default: drawn in {STEER_DELAY_RANGE})")
-    g.add_argument("--start-s", type=float, metavar="S",
+    g.add_argument("--start-s", type=Real(), metavar="S",
                    help="wait for the runner's start; drive from its epoch + S s, holding the "
                         "car braked (in manual mode) until then; end with the run")
     add_link_args(parser)
@@ -170,7 +173,7 @@ def _session(args: argparse.Namespace, road: RoadMap, script: ScriptedSeat | Non
     out = Path(args.session_out or
                f"sessions/{time.strftime('%Y%m%d-%H%M%S')}-{args.station}-car{args.car}.mcap")
     info = {"car": args.car, "station": args.station, "body": body,
-            "driver": args.driver_alias, "scenario": args.scenario, "map": road.source,
+            "driver": args.driver_alias, "scenario": args.scenario or "", "map": road.source,
             "input": args.input}
     if script is not None:
         info.update({"seed": str(script.seed), "path": script.path or "",
@@ -178,7 +181,7 @@ def _session(args: argparse.Namespace, road: RoadMap, script: ScriptedSeat | Non
                      "steer_delay_s": str(script.params.steer_delay_s),
                      "v0": str(script.params.idm.v0)})
     opts = Options(car=args.car, station=args.station, body=body, input=args.input,
-                   driver=args.driver_alias, scenario=args.scenario, rate_hz=args.rate,
+                   driver=args.driver_alias, scenario=args.scenario or "", rate_hz=args.rate,
                    duration_s=args.duration, take_over=args.take_over, start_s=args.start_s,
                    screenshot=Path(args.screenshot) if args.screenshot else None,
                    render_hz=25.0 if not args.headless else 2.0)

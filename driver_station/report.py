@@ -27,6 +27,7 @@ from driver_station.summary import (  # noqa: E402
 )
 from mainframe.mapfile import load_map  # noqa: E402
 from mainframe.roadmap import RoadMap  # noqa: E402
+from minicity.arguments import in_file, out_file
 from minicity.errors import InputError  # noqa: E402
 
 log = logging.getLogger("minicity.session")
@@ -34,10 +35,11 @@ COLORS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("file", metavar="FILE.mcap", help="a session written by minicity drive")
+    parser.add_argument("file", type=in_file, metavar="FILE.mcap",
+                        help="a session written by minicity drive")
     parser.add_argument("--map", help="map name or file (default: the one the session names)")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
-    parser.add_argument("--plot", metavar="FILE.png", help="where to write the plot "
+    parser.add_argument("--plot", type=out_file, metavar="FILE.png", help="where to write the plot "
                         "(default: next to the session, FILE.png)")
     parser.add_argument("--no-plot", action="store_true")
 

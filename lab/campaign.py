@@ -23,6 +23,7 @@ import msgspec
 from lab.runner import RunFailedError, experiment
 from lab.security import private_lab
 from mainframe.scenario import Scenario, load_scenario
+from minicity.arguments import Integer, Real, out_dir
 from minicity.errors import InputError
 from minicity.shell import setup_logging
 from schemas.admin import FaultRule, GilbertElliott
@@ -52,9 +53,10 @@ class Cell:
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("scenario", help="scenario name (scenarios/NAME.yaml) or file")
-    parser.add_argument("--out", required=True, help="directory for campaign.json and cells")
+    parser.add_argument("--out", type=out_dir, required=True,
+                        help="directory for campaign.json and cells")
     parser.add_argument("--delay-ms", default="0,50,100,200", help="delays, comma-separated")
-    parser.add_argument("--jitter-ms", type=float, default=0.0,
+    parser.add_argument("--jitter-ms", type=Real(0, 600_000), default=0.0,
                         help="Gaussian jitter on every delay (std. deviation)")
     parser.add_argument("--loss", default="0,0.1,0.3", help="loss probabilities")
     parser.add_argument("--burst", default="1",
@@ -63,8 +65,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--links", default="v2i,mocap",
                         help=f"links to disturb, comma-separated: {', '.join(LINKS)}")
     parser.add_argument("--mode", choices=["hil", "sim"], default="sim")
-    parser.add_argument("--seed", type=int, default=1, help="first seed")
-    parser.add_argument("--runs", type=int, default=1, help="seeds per cell")
+    parser.add_argument("--seed", type=Integer(0), default=1, help="first seed")
+    parser.add_argument("--runs", type=Integer(1, 1000), default=1, help="seeds per cell")
     parser.add_argument("--variant", help="one of the scenario's variants")
     parser.add_argument("--prefix", default="minicity", help="key prefix of the runs")
 
@@ -122,8 +124,6 @@ def run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario, args.variant)
     cells = grid(args)
     names = links(args.links)
-    if args.runs < 1:
-        raise InputError("--runs", "", f"must be ≥ 1, got {args.runs}")
     seeds = [args.seed + k for k in range(args.runs)]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -13,6 +13,7 @@ import sys
 from collections.abc import Callable
 from typing import NoReturn
 
+from minicity.arguments import text
 from minicity.errors import InputError
 
 # name → (module, one-line help)
@@ -81,6 +82,18 @@ def add_commands(
         else:
             module.configure(p)
             p.set_defaults(_run=module.run)
+        typed(p)
+
+
+def typed(parser: argparse.ArgumentParser) -> None:
+    """Give every option that takes a string and names no type `text`: an empty value or
+    control characters are refused while parsing, as a number out of range is."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                typed(sub)
+        elif action.nargs != 0 and action.type is None:
+            action.type = text
 
 
 def build_parser(argv: list[str]) -> argparse.ArgumentParser:
@@ -93,7 +106,10 @@ def build_parser(argv: list[str]) -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     parser = build_parser(argv)
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # a bad argument (said in one line), or --help
+        return int(exc.code or 0)
     try:
         return int(args._run(args) or 0)
     except InputError as exc:

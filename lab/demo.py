@@ -18,14 +18,16 @@ from pathlib import Path
 from mcap.reader import make_reader
 
 from lab.localnet import LocalNet
+from minicity.arguments import Real, out_dir
 from minicity.link import Link
 from minicity.shell import setup_logging
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--out", default="out/demo", help="directory for demo.mcap and logs")
-    parser.add_argument("--rate", type=float, default=500.0, help="messages/s")
-    parser.add_argument("--seconds", type=float, default=3.0, help="per phase")
+    parser.add_argument("--out", type=out_dir, default="out/demo",
+                        help="directory for demo.mcap and logs")
+    parser.add_argument("--rate", type=Real(above=0, hi=100_000), default=500.0, help="messages/s")
+    parser.add_argument("--seconds", type=Real(above=0, hi=3600), default=3.0, help="per phase")
 
 
 def _phase(net: LocalNet, name: str, count: int, rate: float) -> dict[str, dict[str, float]]:

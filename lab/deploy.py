@@ -34,21 +34,26 @@ from lab.netns import NetnsLab, check_usable, ip
 from lab.runner import Proc, mocap_config, recorder_process, run_processes
 from mainframe.scenario import Scenario
 from mainframe.world import World
+from minicity.arguments import Integer, in_file, out_dir
 from minicity.errors import InputError
 from minicity.shell import setup_logging
 from minicity.supervisor import die_with_parent, minicity_argv
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("plan", help="deployment plan (YAML): hosts and what runs where")
+    parser.add_argument("plan", type=in_file,
+                        help="deployment plan (YAML): hosts and what runs where")
     what = parser.add_mutually_exclusive_group(required=True)
     what.add_argument("--print", action="store_true", dest="print_",
                       help="print per host the commands that start its processes")
     what.add_argument("--local-netns", action="store_true",
                       help="run the plan here, every host a network namespace (root)")
-    parser.add_argument("--out", help="--local-netns: directory of the run (as `minicity run`)")
-    parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--runs", type=int, help="number of runs (default: the scenario's)")
+    parser.add_argument("--out", type=out_dir,
+                        help="--local-netns: directory of the run (as `minicity run`)")
+    parser.add_argument("--seed", type=Integer(0),
+                        default=1)
+    parser.add_argument("--runs", type=Integer(1, 1000),
+                        help="number of runs (default: the scenario's)")
     parser.add_argument("--no-plots", action="store_true")
     parser.add_argument("--insecure", action="store_true",
                         help="--local-netns: no credentials and no access control (by default "

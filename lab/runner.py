@@ -33,6 +33,7 @@ from mainframe.plots import plot_all
 from mainframe.results import compute, read_log
 from mainframe.scenario import Scenario, load_scenario
 from mainframe.world import World
+from minicity.arguments import Integer, in_file, out_dir
 from minicity.errors import InputError, MinicityError
 from minicity.faults import rule_under
 from minicity.link import Link
@@ -59,10 +60,14 @@ class RunFailedError(MinicityError):
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("scenario", help="scenario name (scenarios/NAME.yaml) or file")
-    parser.add_argument("--out", required=True, help="directory for run.mcap, results, plots")
-    parser.add_argument("--mode", choices=["hil", "sim"], default="hil")
-    parser.add_argument("--seed", type=int, default=1, help="first seed (run k uses seed + k)")
-    parser.add_argument("--runs", type=int, help="number of runs (default: the scenario's)")
+    parser.add_argument("--out", type=out_dir, required=True,
+                        help="directory for run.mcap, results, plots")
+    parser.add_argument("--mode", choices=["hil", "sim"],
+                        default="hil")
+    parser.add_argument("--seed", type=Integer(0), default=1,
+                        help="first seed (run k uses seed + k)")
+    parser.add_argument("--runs", type=Integer(1, 1000),
+                        help="number of runs (default: the scenario's)")
     parser.add_argument("--variant", help="one of the scenario's variants (e.g. baseline)")
     parser.add_argument("--no-plots", action="store_true")
     parser.add_argument("--connect", metavar="ENDPOINT",
@@ -75,7 +80,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
                              "what its role may publish; files in DIR/logs/secure)")
     parser.add_argument("--credentials", metavar="DIR",
                         help="hil with --connect: the lab's files from `minicity secure`")
-    parser.add_argument("--sites", metavar="FILE",
+    parser.add_argument("--sites", type=in_file, metavar="FILE",
                         help="hil: the hosts of a deployment, as `minicity deploy` writes them "
                              "(JSON); every process starts on its host, a router per host")
 

@@ -23,6 +23,7 @@ import yaml
 
 from lab.deployment import Site, load_plan, plan_sites, site_of
 from mainframe.scenario import Scenario, load_scenario
+from minicity.arguments import in_file, out_dir
 from minicity.config import DEFAULT_ROUTER, LinkConfig
 from minicity.errors import InputError
 from schemas.access import Principal, access_control
@@ -32,9 +33,11 @@ from schemas.keys import Keys
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("scenario", nargs="?",
                         help="scenario name or file: which cars, drones, stations")
-    parser.add_argument("--plan", help="a deployment plan instead (its scenario, a router per "
+    parser.add_argument("--plan", type=in_file,
+                        help="a deployment plan instead (its scenario, a router per "
                                        "host: router-<host>.yaml each; docs/deployment.md)")
-    parser.add_argument("--out", required=True, help="directory for credentials and configs")
+    parser.add_argument("--out", type=out_dir, required=True,
+                        help="directory for credentials and configs")
     parser.add_argument("--endpoint", default=DEFAULT_ROUTER,
                         help=f"the router's endpoint (default {DEFAULT_ROUTER})")
     parser.add_argument("--prefix", default="minicity", help="key prefix of the lab")

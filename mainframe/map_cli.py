@@ -17,6 +17,7 @@ from mainframe.conflicts import CLEARANCE, near_misses, unzoned
 from mainframe.mapfile import load_map
 from mainframe.roadmap import Path, RoadMap
 from mainframe.zone import Zone
+from minicity.arguments import Integer, out_file
 from minicity.errors import InputError
 
 SAMPLE = 0.01  # [m] drawing resolution along paths
@@ -31,8 +32,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     check.add_argument("map", metavar="MAP", help="shipped map name or YAML file")
     show = sub.add_parser("show", help="draw a map to a PNG file")
     show.add_argument("map", metavar="MAP", help="shipped map name or YAML file")
-    show.add_argument("--out", required=True, help="PNG file to write")
-    show.add_argument("--dpi", type=int, default=160, help="resolution (default 160)")
+    show.add_argument("--out", type=out_file, required=True, help="PNG file to write")
+    show.add_argument("--dpi", type=Integer(20, 1200), default=160, help="resolution (default 160)")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -38,6 +38,7 @@ from mainframe.planning import (
 )
 from mainframe.safety import Safety
 from mainframe.trajectory import Trajectory
+from minicity.arguments import in_file, out_file
 from minicity.errors import InputError
 
 # A finite real: the bounds reject the infinities an overflowing literal such as 1e999 gives.
@@ -191,13 +192,13 @@ def answer(line: bytes, number: int) -> dict[str, Any]:
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--requests", required=True, type=Path, help="JSONL file of requests")
-    parser.add_argument("--out", required=True, type=Path, help="JSONL file for the answers")
+    parser.add_argument("--requests", required=True, type=in_file, help="JSONL file of requests")
+    parser.add_argument("--out", required=True, type=out_file, help="JSONL file for the answers")
 
 
 def run(args: argparse.Namespace) -> int:
     try:
-        lines = args.requests.read_bytes().splitlines()
+        lines = Path(args.requests).read_bytes().splitlines()
     except OSError as exc:
         raise InputError(str(args.requests), "", exc.strerror or str(exc)) from None
     answers = [
@@ -206,7 +207,7 @@ def run(args: argparse.Namespace) -> int:
         if line.strip()
     ]
     try:
-        args.out.write_bytes(b"".join(answers))
+        Path(args.out).write_bytes(b"".join(answers))
     except OSError as exc:
         raise InputError(str(args.out), "", exc.strerror or str(exc)) from None
     return 0

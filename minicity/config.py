@@ -16,6 +16,7 @@ from typing import Any, Literal, TypeVar
 import msgspec
 import yaml
 
+from minicity.arguments import in_file
 from minicity.errors import InputError
 from schemas.admin import FaultRule
 
@@ -93,7 +94,7 @@ ENV = {
 def add_link_args(parser: argparse.ArgumentParser) -> None:
     """The link options every process command takes (each defaults to its MINICITY_* variable)."""
     g = parser.add_argument_group("link")
-    g.add_argument("--link-config", metavar="FILE", help="link config file (YAML)")
+    g.add_argument("--link-config", type=in_file, metavar="FILE", help="link config file (YAML)")
     g.add_argument("--mode", choices=["peer", "client", "router"])
     g.add_argument(
         "--connect",

@@ -15,6 +15,7 @@ import time
 
 import msgspec
 
+from minicity.arguments import Integer, Real, in_file
 from minicity.config import add_link_args, convert, load_file, tool_config
 from minicity.errors import InputError
 from minicity.faults import check_rule
@@ -28,21 +29,24 @@ def configure(parser: argparse.ArgumentParser) -> None:
     sub.required = True
     s = sub.add_parser("set", help="add or replace a rule (by name, default: its key)")
     s.add_argument("key", help="key expression, e.g. 'minicity/mocap/**'")
-    s.add_argument("--name", default="", help="rule name (default: the key)")
+    s.add_argument("--name", help="rule name (default: the key)")
     s.add_argument("--direction", choices=["receive", "send"], default="receive")
     s.add_argument("--nodes", default="**", help="processes that apply it, e.g. 'agent/*'")
-    s.add_argument("--delay-ms", type=float, default=0.0)
-    s.add_argument("--jitter-ms", type=float, default=0.0, help="std. deviation of the delay")
-    s.add_argument("--loss", type=float, default=0.0, help="Bernoulli loss probability")
+    s.add_argument("--delay-ms", type=Real(0, 600_000), default=0.0)
+    s.add_argument("--jitter-ms", type=Real(0, 600_000), default=0.0,
+                   help="std. deviation of the delay")
+    s.add_argument("--loss", type=Real(0, 1), default=0.0, help="Bernoulli loss probability")
     s.add_argument(
         "--burst",
         metavar="PGB,PBG[,LG,LB]",
         help="Gilbert-Elliott: enter-bad and leave-bad probabilities per message, "
         "optional loss in the good and bad states",
     )
-    s.add_argument("--duplicate", type=float, default=0.0, help="duplication probability")
-    s.add_argument("--reorder", type=float, default=0.0, help="probability to hold a message back")
-    s.add_argument("--reorder-ms", type=float, default=5.0)
+    s.add_argument("--duplicate", type=Real(0, 1), default=0.0,
+                   help="duplication probability")
+    s.add_argument("--reorder", type=Real(0, 1), default=0.0,
+                   help="probability to hold a message back")
+    s.add_argument("--reorder-ms", type=Real(0, 600_000), default=5.0)
     s.add_argument(
         "--blackout",
         action="append",
@@ -50,22 +54,23 @@ def configure(parser: argparse.ArgumentParser) -> None:
         metavar="START:END",
         help="drop everything from START to END seconds from now; repeatable",
     )
-    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--seed", type=Integer(0), default=0)
     c = sub.add_parser("clear", help="remove rules by name, or all")
     c.add_argument("names", nargs="*", help="rule names (default: all)")
     ld = sub.add_parser("load", help="replace all rules with those in a YAML file (a list)")
-    ld.add_argument("file")
+    ld.add_argument("file", type=in_file)
     sh = sub.add_parser("show", help="rules and counters of every running process")
     sh.add_argument("--json", action="store_true")
     for p in (s, c, ld, sh):
         add_link_args(p)
-        p.add_argument("--timeout", type=float, default=1.0, help="seconds to wait for answers")
+        p.add_argument("--timeout", type=Real(above=0, hi=600), default=1.0,
+                       help="seconds to wait for answers")
 
 
 def _rule_from_args(args: argparse.Namespace, now_ns: int) -> FaultRule:
     data: dict[str, object] = {
         "key": args.key,
-        "name": args.name,
+        "name": args.name or "",
         "direction": args.direction,
         "nodes": args.nodes,
         "delay_ms": args.delay_ms,

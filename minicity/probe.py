@@ -19,6 +19,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
+from minicity.arguments import Integer, Real
 from minicity.config import add_link_args, link_config
 from minicity.link import Link
 from minicity.shell import setup_logging, stop_event
@@ -115,20 +116,20 @@ def publish(
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("role", choices=["pub", "sub"])
     parser.add_argument("--stream", default="probe", help="bench/<stream> key (sub: * for all)")
-    parser.add_argument("--count", type=int, default=1000, help="pub: messages to send")
-    parser.add_argument("--rate", type=float, default=1000.0, help="pub: messages/s (0: max)")
-    parser.add_argument("--size", type=int, default=200, help="pub: payload bytes")
+    parser.add_argument("--count", type=Integer(1), default=1000, help="pub: messages to send")
+    parser.add_argument("--rate", type=Real(0), default=1000.0, help="pub: messages/s (0: max)")
+    parser.add_argument("--size", type=Integer(0, 1 << 24), default=200, help="pub: payload bytes")
     parser.add_argument(
         "--start-at",
-        type=float,
+        type=Real(0),
         default=0.0,
         metavar="UNIX_S",
         help="pub: start sending at this time (several publishers at once)",
     )
-    parser.add_argument("--linger", type=float, default=0.3, metavar="S",
+    parser.add_argument("--linger", type=Real(0, 600), default=0.3, metavar="S",
                         help="pub: stay S seconds after the last message so queued ones leave")
-    parser.add_argument("--duration", type=float, default=0.0, help="sub: stop after S s")
-    parser.add_argument("--expect", type=int, default=0, help="sub: stop after N messages")
+    parser.add_argument("--duration", type=Real(0), default=0.0, help="sub: stop after S s")
+    parser.add_argument("--expect", type=Integer(0), default=0, help="sub: stop after N messages")
     parser.add_argument("--samples", action="store_true", help="sub: include every latency")
     parser.add_argument("--id", default=f"probe{os.getpid()}", help="process id on the link")
     add_link_args(parser)

@@ -19,6 +19,7 @@ import threading
 import time
 from pathlib import Path
 
+from minicity.arguments import Real, out_file
 from minicity.config import add_link_args, link_config
 from minicity.link import Link, RawSubscription
 from minicity.mcaplog import McapLog
@@ -140,8 +141,8 @@ class Recorder:
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("out", metavar="OUT.mcap", help="file to write")
-    parser.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
+    parser.add_argument("out", type=out_file, metavar="OUT.mcap", help="file to write")
+    parser.add_argument("--duration", type=Real(above=0), metavar="S", help="stop after S seconds")
     parser.add_argument("--id", default=f"rec{os.getpid()}", help="process id on the link")
     add_link_args(parser)
 

@@ -17,6 +17,7 @@ from pathlib import Path
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
+from minicity.arguments import Real, in_file
 from minicity.config import add_link_args, link_config
 from minicity.errors import InputError
 from minicity.link import Link
@@ -46,8 +47,9 @@ def recorded(path: str | Path) -> Iterator[tuple[str, int, bytes]]:
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("input", metavar="IN.mcap")
-    parser.add_argument("--rate", type=float, default=1.0, help="speed factor (2 = twice as fast)")
+    parser.add_argument("input", type=in_file, metavar="IN.mcap")
+    parser.add_argument("--rate", type=Real(above=0, hi=1000), default=1.0,
+                        help="speed factor (2 = twice as fast)")
     parser.add_argument("--to-prefix", metavar="P", help="republish under prefix P instead")
     parser.add_argument("--id", default=f"replay{os.getpid()}", help="process id on the link")
     add_link_args(parser)
@@ -55,10 +57,6 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     setup_logging()
-    if not args.rate > 0:
-        raise InputError("--rate", "", f"must be > 0, got {args.rate}")
-    if not Path(args.input).is_file():
-        raise InputError(args.input, "", "no such file")
     stop = stop_event()
     cfg = link_config(args)
     sent = 0

@@ -23,6 +23,7 @@ from typing import Any
 
 import msgspec
 
+from minicity.arguments import Integer, Real, in_file
 from minicity.clock import Timer
 from minicity.config import add_link_args, convert, link_config, load_file
 from minicity.errors import InputError
@@ -57,15 +58,19 @@ _SPIN_NS = 150_000
 _RESTAMP_NS = 50_000
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("config", help="bridge config file (YAML): bodies, source, camera model")
-    parser.add_argument("--source", choices=sorted(BACKENDS), help="override the config's source")
-    parser.add_argument("--rate", type=float, metavar="HZ", help="emulated camera clock [Hz]")
+    parser.add_argument("config", type=in_file,
+                        help="bridge config file (YAML): bodies, source, camera model")
+    parser.add_argument("--source", choices=sorted(BACKENDS),
+                        help="override the config's source")
+    parser.add_argument("--rate", type=Real(above=0, hi=1000), metavar="HZ",
+                        help="emulated camera clock [Hz]")
     parser.add_argument("--system-type", metavar="TYPE",
                         help="motioncapture backend: vicon, optitrack, qualisys, vrpn, mock, …")
     parser.add_argument("--hostname", help="the real system's address")
-    parser.add_argument("--latency-ms", type=float, metavar="MS", help="emulated latency [ms]")
-    parser.add_argument("--seed", type=int, help="emulation seed")
-    parser.add_argument("--duration", type=float, default=0.0, metavar="S",
+    parser.add_argument("--latency-ms", type=Real(0, 1000), metavar="MS",
+                        help="emulated latency [ms]")
+    parser.add_argument("--seed", type=Integer(0), help="emulation seed")
+    parser.add_argument("--duration", type=Real(0), default=0.0, metavar="S",
                         help="stop after S seconds (default: run until SIGINT/SIGTERM)")
     parser.add_argument("--id", default="mocap", help="bridge id: alive/mocap/<id>, "
                         "health/mocap/<id> (default mocap)")

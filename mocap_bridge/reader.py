@@ -24,6 +24,8 @@ from typing import Literal
 
 import msgspec
 
+from minicity.arguments import Integer
+
 _PR_SET_PDEATHSIG = 1
 MAX_MESSAGE_BYTES = 1 << 20  # a frame of 1000 bodies is ~60 kB
 
@@ -78,7 +80,7 @@ def read(sock: socket.socket, system_type: str, options: dict[str, str]) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m mocap_bridge.reader")
-    parser.add_argument("--fd", type=int, required=True, help="SEQPACKET socket to send on")
+    parser.add_argument("--fd", type=Integer(0), required=True, help="SEQPACKET socket to send on")
     parser.add_argument("--type", required=True, help="motioncapture backend")
     parser.add_argument("--options", default="{}", help="backend options as a JSON object")
     args = parser.parse_args(argv)

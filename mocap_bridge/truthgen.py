@@ -17,6 +17,7 @@ import math
 import sys
 import time
 
+from minicity.arguments import Integer, Real
 from minicity.config import add_link_args, link_config
 from minicity.link import Link
 from minicity.shell import setup_logging, stop_event
@@ -42,14 +43,15 @@ def body_name(prefix: str, index: int) -> str:
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--bodies", type=int, default=4, help="how many bodies")
-    parser.add_argument("--first", type=int, default=0, help="index of the first body")
+    parser.add_argument("--bodies", type=Integer(1, 10_000), default=4, help="how many bodies")
+    parser.add_argument("--first", type=Integer(0), default=0, help="index of the first body")
     parser.add_argument("--name", default="car", help="body names: NAME0, NAME1, …")
-    parser.add_argument("--rate", type=float, default=200.0, help="truth messages/s per body")
-    parser.add_argument("--radius", type=float, default=0.5, help="[m]")
-    parser.add_argument("--speed", type=float, default=0.5, help="[m/s]")
+    parser.add_argument("--rate", type=Real(above=0, hi=10_000), default=200.0,
+                        help="truth messages/s per body")
+    parser.add_argument("--radius", type=Real(above=0, hi=1000), default=0.5, help="[m]")
+    parser.add_argument("--speed", type=Real(0, 100), default=0.5, help="[m/s]")
     parser.add_argument("--static", action="store_true", help="bodies stand still")
-    parser.add_argument("--duration", type=float, default=10.0, help="[s] then exit")
+    parser.add_argument("--duration", type=Real(above=0), default=10.0, help="[s] then exit")
     parser.add_argument("--id", default="truthgen", help="process id on the link")
     add_link_args(parser)
 

@@ -25,6 +25,7 @@ import can
 
 from mainframe.mapfile import load_map
 from mainframe.roadmap import RoadMap
+from minicity.arguments import Integer, Real
 from minicity.clock import Clock, Timer
 from minicity.config import add_link_args, link_config
 from minicity.errors import InputError
@@ -54,9 +55,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="car id (e.g. 7); a fleet benchmark hosts several: 1,2,3")
     parser.add_argument("--map", required=True, help="map name or file")
     parser.add_argument("--body", help="mocap body name (default car<id>)")
-    parser.add_argument("--rate", type=float, default=CONTROL_HZ,
+    parser.add_argument("--rate", type=Real(1, 200), default=CONTROL_HZ,
                         help="control rate [Hz], 50–100")
-    parser.add_argument("--vesc-id", type=int, default=1)
+    parser.add_argument("--vesc-id", type=Integer(0, 255), default=1)
     parser.add_argument("--station", help="the driver station allowed to drive this car")
     parser.add_argument("--can-interface", help="python-can interface (default: emulated bus)")
     parser.add_argument("--can-channel", help="python-can channel (default car<id>)")
@@ -230,8 +231,6 @@ class AgentShell:
 
 
 def check(args: argparse.Namespace) -> None:
-    if not 1.0 <= args.rate <= 200.0:
-        raise InputError("--rate", "", f"must be within 1–200 Hz, got {args.rate}")
     cars = car_ids(args.car)
     if len(cars) > 1 and (args.body or args.station or args.can_interface or args.can_channel):
         raise InputError("--car", "", "several cars in one process take no --body, --station "

@@ -20,6 +20,7 @@ import can
 
 from mainframe.mapfile import load_map
 from mainframe.roadmap import RoadMap
+from minicity.arguments import Integer, Real
 from minicity.clock import NS, Clock, Timer
 from minicity.config import add_link_args, link_config
 from minicity.errors import InputError
@@ -44,20 +45,23 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--map", help="map name or file, to place the car with --path/--s")
     parser.add_argument("--path", help="start on this path of the map ...")
     parser.add_argument("--s", default="0", help="... at this arc length [m] (one per car)")
-    parser.add_argument("--x", type=float, default=0.0, help="start x [m] (without --path)")
-    parser.add_argument("--y", type=float, default=0.0, help="start y [m]")
-    parser.add_argument("--yaw", type=float, default=0.0, help="start heading [deg]")
-    parser.add_argument("--vesc-id", type=int, default=1)
-    parser.add_argument("--physics-hz", type=float, default=200.0, help="integration rate")
-    parser.add_argument("--truth-hz", type=float, default=TRUTH_HZ,
+    parser.add_argument("--x", type=Real(-1000, 1000), default=0.0,
+                        help="start x [m] (without --path)")
+    parser.add_argument("--y", type=Real(-1000, 1000), default=0.0, help="start y [m]")
+    parser.add_argument("--yaw", type=Real(-360, 360), default=0.0, help="start heading [deg]")
+    parser.add_argument("--vesc-id", type=Integer(0, 255),
+                        default=1)
+    parser.add_argument("--physics-hz", type=Real(200, 100_000), default=200.0,
+                        help="integration rate")
+    parser.add_argument("--truth-hz", type=Real(above=0, hi=100_000), default=TRUTH_HZ,
                         help="ground-truth rate; the process wakes this often (the mocap "
                         "emulator carries truth forward to each exposure: docs/mocap.md)")
-    parser.add_argument("--status-hz", type=float, default=50.0, help="VESC STATUS rate")
-    parser.add_argument("--status4-hz", type=float, default=50.0)
-    parser.add_argument("--status5-hz", type=float, default=50.0)
-    parser.add_argument("--noise", type=float, default=1.0,
+    parser.add_argument("--status-hz", type=Real(0, 1000), default=50.0, help="VESC STATUS rate")
+    parser.add_argument("--status4-hz", type=Real(0, 1000), default=50.0)
+    parser.add_argument("--status5-hz", type=Real(0, 1000), default=50.0)
+    parser.add_argument("--noise", type=Real(0, 10), default=1.0,
                         help="scale of the body's speed and yaw disturbances (0: none)")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=Integer(0), default=0)
     parser.add_argument("--can-interface", help="python-can interface (default: emulated bus)")
     parser.add_argument("--can-channel", help="python-can channel (default car<id>)")
     add_link_args(parser)
@@ -92,10 +96,8 @@ def placements(args: argparse.Namespace) -> list[tuple[str, str | None, float]]:
 
 
 def check(args: argparse.Namespace) -> None:
-    if args.physics_hz < 200:
-        raise InputError("--physics-hz", "", f"must be ≥ 200, got {args.physics_hz}")
-    if not 0 < args.truth_hz <= args.physics_hz:
-        raise InputError("--truth-hz", "", f"must be > 0 and ≤ --physics-hz, got {args.truth_hz}")
+    if args.truth_hz > args.physics_hz:
+        raise InputError("--truth-hz", "", f"must be ≤ --physics-hz, got {args.truth_hz}")
 
 
 def run(args: argparse.Namespace) -> int:

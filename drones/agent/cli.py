@@ -28,6 +28,7 @@ from drones.agent.core import AerialCore, AgentParams
 from drones.agent.mavlink import AgentMavlink
 from drones.mavlink_udp import MavlinkUdp, default_endpoint, parse_endpoint
 from drones.shell import MavlinkShell
+from minicity.arguments import Integer, Real
 from minicity.config import add_link_args, link_config
 from minicity.errors import InputError
 from minicity.host import Host
@@ -48,22 +49,22 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mavlink", metavar="ENDPOINT",
                         help="udpout:HOST:PORT or udpin:HOST:PORT "
                         "(default udpout:127.0.0.1:<14560 + drone>)")
-    parser.add_argument("--source-system", type=int, default=255,
+    parser.add_argument("--source-system", type=Integer(1, 255), default=255,
                         help="this end's MAVLink system id (the autopilot's SYSID_MYGCS)")
-    parser.add_argument("--source-component", type=int, default=191,
+    parser.add_argument("--source-component", type=Integer(0, 255), default=191,
                         help="this end's component id (191: onboard computer)")
-    parser.add_argument("--target-system", type=int,
+    parser.add_argument("--target-system", type=Integer(1, 255),
                         help="the autopilot's system id (default: the drone id)")
-    parser.add_argument("--target-component", type=int, default=1)
+    parser.add_argument("--target-component", type=Integer(0, 255), default=1)
     parser.add_argument("--body", help="mocap body name (default drone<id>)")
-    parser.add_argument("--rate", type=float, default=50.0, help="core step rate [Hz]")
-    parser.add_argument("--telemetry-hz", type=float, default=50.0,
+    parser.add_argument("--rate", type=Real(1, 500), default=50.0, help="core step rate [Hz]")
+    parser.add_argument("--telemetry-hz", type=Real(0.1, 400), default=50.0,
                         help="LOCAL_POSITION_NED and ATTITUDE rate asked of the autopilot")
-    parser.add_argument("--vision-hz", type=float, default=50.0,
+    parser.add_argument("--vision-hz", type=Real(0, 400), default=50.0,
                         help="VISION_POSITION_ESTIMATE rate at most (0: do not send)")
-    parser.add_argument("--link-timeout", type=float, default=2.0,
+    parser.add_argument("--link-timeout", type=Real(above=0, hi=600), default=2.0,
                         help="autopilot heartbeat older than this: link lost [s]")
-    parser.add_argument("--max-height", type=float, default=2.5, help="[m]")
+    parser.add_argument("--max-height", type=Real(above=0, hi=100), default=2.5, help="[m]")
     parser.add_argument("--origin", metavar="LAT,LON,ALT",
                         help="send SET_GPS_GLOBAL_ORIGIN (deg, deg, m) on every link-up: a real "
                         "ArduPilot without GPS needs its EKF origin set once")
@@ -78,15 +79,9 @@ def _check(args: argparse.Namespace) -> int:
             raise InputError("--target-system", "", f"needed: drone id {args.drone!r} is no "
                              "number")
         target = int(args.drone)
-    for name, value in (("--target-system", target), ("--source-system", args.source_system)):
-        if not 1 <= value <= 255:
-            raise InputError(name, "", f"must be 1–255, got {value}")
-    if not 1.0 <= args.rate <= 500.0:
-        raise InputError("--rate", "", f"must be 1–500 Hz, got {args.rate}")
-    if not 0.1 <= args.telemetry_hz <= 400.0:
-        raise InputError("--telemetry-hz", "", "must be 0.1–400 Hz")
-    if args.link_timeout <= 0:
-        raise InputError("--link-timeout", "", "must be > 0")
+        if not 1 <= target <= 255:
+            raise InputError("--target-system", "", f"needed: drone id {target} is no "
+                             "MAVLink system id (1–255)")
     return target
 
 

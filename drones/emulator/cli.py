@@ -32,6 +32,7 @@ from drones.emulator.dynamics import Drone, DroneParams
 from drones.emulator.vehicle import VehicleMavlink
 from drones.mavlink_udp import Endpoint, MavlinkUdp, default_endpoint, parse_endpoint
 from drones.shell import MavlinkShell
+from minicity.arguments import Integer, Real
 from minicity.clock import Clock
 from minicity.config import add_link_args, link_config
 from minicity.errors import InputError
@@ -46,44 +47,39 @@ NS = 1_000_000_000
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--drone", required=True, type=int, help="drone id, 1–250 (its system id)")
+    parser.add_argument("--drone", required=True, type=Integer(1, 250),
+                        help="drone id, 1–250 (its system id)")
     parser.add_argument("--mavlink", metavar="ENDPOINT",
                         help="udpin:HOST:PORT (default udpin:127.0.0.1:<14560 + drone>)")
     parser.add_argument("--body", help="mocap body name (default drone<id>)")
-    parser.add_argument("--x", type=float, default=0.0, help="start x on the floor [m]")
-    parser.add_argument("--y", type=float, default=0.0, help="start y [m]")
-    parser.add_argument("--yaw", type=float, default=0.0, help="start heading [deg]")
-    parser.add_argument("--physics-hz", type=float, default=100.0, help="[Hz]")
-    parser.add_argument("--truth-hz", type=float, default=100.0, help="[Hz]")
+    parser.add_argument("--x", type=Real(-1000, 1000), default=0.0, help="start x on the floor [m]")
+    parser.add_argument("--y", type=Real(-1000, 1000), default=0.0, help="start y [m]")
+    parser.add_argument("--yaw", type=Real(-360, 360), default=0.0, help="start heading [deg]")
+    parser.add_argument("--physics-hz", type=Real(100, 10_000), default=100.0, help="[Hz]")
+    parser.add_argument("--truth-hz", type=Real(above=0, hi=10_000), default=100.0, help="[Hz]")
     parser.add_argument("--position-source", choices=["vision", "internal"], default="vision",
                         help="vision: the EKF needs VISION_POSITION_ESTIMATE (as on the lab's "
                         "drones); internal: always has a position")
-    parser.add_argument("--link-timeout", type=float, default=5.0,
+    parser.add_argument("--link-timeout", type=Real(above=0, hi=600), default=5.0,
                         help="GCS heartbeat lost this long → failsafe [s] (FS_GCS_TIMEOUT; keep "
                         "it ≥ 2 heartbeat periods)")
     parser.add_argument("--link-action", choices=["land", "rtl"], default="land")
-    parser.add_argument("--disarm-delay", type=float, default=10.0,
+    parser.add_argument("--disarm-delay", type=Real(0, 3600), default=10.0,
                         help="auto-disarm on the ground after [s] (DISARM_DELAY)")
-    parser.add_argument("--gcs-sysid", type=int, default=255, help="SYSID_MYGCS")
-    parser.add_argument("--battery", type=float, default=100.0, help="start charge [%%]")
-    parser.add_argument("--gusts", type=float, default=1.0, help="scale of the gusts (0: calm)")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--gcs-sysid", type=Integer(1, 255), default=255, help="SYSID_MYGCS")
+    parser.add_argument("--battery", type=Real(0, 100), default=100.0,
+                        help="start charge [%%]")
+    parser.add_argument("--gusts", type=Real(0, 10), default=1.0,
+                        help="scale of the gusts (0: calm)")
+    parser.add_argument("--seed", type=Integer(0), default=0)
     parser.add_argument("--log-setpoints", action="store_true",
                         help="print every setpoint's receive time at exit (benchmarks)")
     add_link_args(parser)
 
 
 def _check(args: argparse.Namespace) -> None:
-    if not 1 <= args.drone <= 250:
-        raise InputError("--drone", "", f"must be 1–250 (a MAVLink system id), got {args.drone}")
-    if args.physics_hz < 100:
-        raise InputError("--physics-hz", "", f"must be ≥ 100, got {args.physics_hz}")
-    if not 0 < args.truth_hz <= args.physics_hz:
-        raise InputError("--truth-hz", "", "must be > 0 and ≤ --physics-hz")
-    if args.link_timeout <= 0:
-        raise InputError("--link-timeout", "", "must be > 0")
-    if not 0 <= args.battery <= 100:
-        raise InputError("--battery", "", "must be 0–100")
+    if args.truth_hz > args.physics_hz:
+        raise InputError("--truth-hz", "", "must be ≤ --physics-hz")
 
 
 def _endpoint(args: argparse.Namespace) -> Endpoint:

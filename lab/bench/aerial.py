@@ -30,6 +30,7 @@ import psutil
 from drones.client import CommandHandle, DroneClient
 from lab.bench import cpu_seconds, emit
 from lab.localnet import LocalNet
+from minicity.arguments import Integer, Real
 from minicity.link import Link
 from minicity.stats import percentile
 from minicity.supervisor import Child
@@ -40,11 +41,15 @@ SPACING_M = 0.6  # [m] between the drones' start points
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--drones", type=int, default=10)
-    parser.add_argument("--seconds", type=float, default=10.0, help="measurement window [s]")
-    parser.add_argument("--cmd-hz", type=float, default=5.0, help="go-to commands/s per drone")
-    parser.add_argument("--telemetry-hz", type=float, default=50.0)
-    parser.add_argument("--height", type=float, default=1.0, help="takeoff height [m]")
+    parser.add_argument("--drones", type=Integer(1, 250), default=10)
+    parser.add_argument("--seconds", type=Real(above=0, hi=3600), default=10.0,
+                        help="measurement window [s]")
+    parser.add_argument("--cmd-hz", type=Real(above=0, hi=100), default=5.0,
+                        help="go-to commands/s per drone")
+    parser.add_argument("--telemetry-hz", type=Real(0.1, 400),
+                        default=50.0)
+    parser.add_argument("--height", type=Real(above=0, hi=2.5), default=1.0,
+                        help="takeoff height [m]")
 
 
 def _udp_port() -> int:

@@ -20,6 +20,7 @@ import psutil
 
 from lab.bench import cpu_seconds, emit
 from lab.localnet import LocalNet
+from minicity.arguments import Integer, Real
 from minicity.link import Link
 from minicity.stats import percentile
 from schemas.keys import REFERENCE
@@ -30,9 +31,10 @@ NS = 1_000_000_000
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--cars", type=int, default=15)
-    parser.add_argument("--seconds", type=float, default=10.0, help="measurement window")
-    parser.add_argument("--rate", type=float, default=50.0, help="agents' control rate [Hz]")
+    parser.add_argument("--cars", type=Integer(1, 200), default=15)
+    parser.add_argument("--seconds", type=Real(above=0, hi=3600), default=10.0,
+                        help="measurement window")
+    parser.add_argument("--rate", type=Real(1, 200), default=50.0, help="agents' control rate [Hz]")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -18,6 +18,7 @@ import time
 
 from lab.bench import emit
 from lab.localnet import LocalNet
+from minicity.arguments import Integer
 from minicity.config import LinkConfig
 from minicity.link import Link, Subscription
 from schemas import codec
@@ -86,9 +87,9 @@ def _rule_apply_ms(repeats: int) -> list[float]:
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--messages", type=int, default=20_000, help="per round")
-    parser.add_argument("--rounds", type=int, default=5)
-    parser.add_argument("--rule-changes", type=int, default=5)
+    parser.add_argument("--messages", type=Integer(1), default=20_000, help="per round")
+    parser.add_argument("--rounds", type=Integer(1), default=5)
+    parser.add_argument("--rule-changes", type=Integer(0), default=5)
 
 
 def run(args: argparse.Namespace) -> int:

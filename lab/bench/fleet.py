@@ -34,6 +34,7 @@ from mcap.reader import make_reader
 from lab.bench import emit
 from lab.runner import RunFailedError, experiment
 from mainframe.scenario import load_scenario
+from minicity.arguments import Integer, Real, out_dir
 from minicity.stats import percentile
 from schemas.header import Header
 
@@ -41,11 +42,14 @@ CARS_PER_MERGE = 6
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--cars", type=int, default=50)
-    parser.add_argument("--drones", type=int, default=10)
-    parser.add_argument("--seconds", type=float, default=60.0, help="the run's duration")
-    parser.add_argument("--agents-per-process", type=int, default=1, metavar="K")
-    parser.add_argument("--out", help="keep the run here (default: a temporary directory)")
+    parser.add_argument("--cars", type=Integer(1, 200), default=50)
+    parser.add_argument("--drones", type=Integer(0, 250), default=10)
+    parser.add_argument("--seconds", type=Real(above=0, hi=3600), default=60.0,
+                        help="the run's duration")
+    parser.add_argument("--agents-per-process", type=Integer(1),
+                        default=1, metavar="K")
+    parser.add_argument("--out", type=out_dir,
+                        help="keep the run here (default: a temporary directory)")
 
 
 def city(n_cars: int, n_drones: int, seconds: float, where: Path, humans: int = 0) -> Path:

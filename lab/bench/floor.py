@@ -25,7 +25,7 @@ from mcap.writer import CompressionType, Writer
 
 from lab.bench import emit
 from lab.bench.sim import measure
-from minicity.errors import InputError
+from minicity.arguments import Integer, Real
 from schemas import canframes as cf
 from schemas import codec
 from schemas.header import Header
@@ -35,21 +35,13 @@ from vehicle_agent.motor import Motor
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--cars", type=int, default=5, help="the counting run's cars")
-    parser.add_argument("--seconds", type=float, default=15.0, help="the counting run's duration")
-    parser.add_argument("--fleet", type=int, default=50, help="the budget's fleet size")
-    parser.add_argument("--factor", type=float, default=3.0, help="the budget's real-time factor")
-
-
-def check(args: argparse.Namespace) -> None:
-    if not 1 <= args.cars <= 50:
-        raise InputError("--cars", "", f"must be within 1–50, got {args.cars}")
-    if not 5.0 <= args.seconds <= 600.0:
-        raise InputError("--seconds", "", f"must be within 5–600, got {args.seconds}")
-    if args.fleet < 1:
-        raise InputError("--fleet", "", f"must be ≥ 1, got {args.fleet}")
-    if not 0.0 < args.factor <= 1000.0:
-        raise InputError("--factor", "", f"must be within 0–1000, got {args.factor}")
+    parser.add_argument("--cars", type=Integer(1, 50), default=5, help="the counting run's cars")
+    parser.add_argument("--seconds", type=Real(5, 600), default=15.0,
+                        help="the counting run's duration")
+    parser.add_argument("--fleet", type=Integer(1), default=50,
+                        help="the budget's fleet size")
+    parser.add_argument("--factor", type=Real(above=0, hi=1000), default=3.0,
+                        help="the budget's real-time factor")
 
 
 def _us(fn: Callable[[], Any], n: int = 20_000) -> float:
@@ -95,7 +87,6 @@ def costs() -> dict[str, float]:
 
 
 def run(args: argparse.Namespace) -> int:
-    check(args)
     ran = measure(args.cars, max(1, args.cars // 5), 0, args.seconds)
     per = ran["per_car_s"]
     cost = costs()

@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from lab.bench import emit
-from minicity.errors import InputError
+from minicity.arguments import Integer, Real
 from minicity.stats import percentile
 
 RATES_HZ = (50, 100, 200, 400)
@@ -38,15 +38,12 @@ _COMPANION_HZ = 2000.0
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--seconds", type=float, default=3.0, help="[s] per sleeping loop")
-    parser.add_argument("--round-trips", type=int, default=20_000, help="per ping-pong")
+    parser.add_argument("--seconds", type=Real(above=0, hi=3600), default=3.0,
+                        help="[s] per sleeping loop")
+    parser.add_argument("--round-trips", type=Integer(1), default=20_000, help="per ping-pong")
 
 
 def run(args: argparse.Namespace) -> int:
-    if not args.seconds > 0:
-        raise InputError("--seconds", "", f"must be > 0, got {args.seconds}")
-    if args.round_trips < 1:
-        raise InputError("--round-trips", "", f"must be ≥ 1, got {args.round_trips}")
     cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
     result: dict[str, Any] = {"bench": "host", "cpus": os.cpu_count()}
     over = sorted(_child("overshoot", 400))

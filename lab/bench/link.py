@@ -13,6 +13,7 @@ import argparse
 
 from lab.bench import emit
 from lab.localnet import LocalNet
+from minicity.arguments import Integer, Real
 
 
 def _measure(net: LocalNet, name: str, count: int, rate: float, size: int,
@@ -29,9 +30,9 @@ def _measure(net: LocalNet, name: str, count: int, rate: float, size: int,
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--count", type=int, default=5000, help="messages per path")
-    parser.add_argument("--rate", type=float, default=1000.0, help="messages/s")
-    parser.add_argument("--size", type=int, default=200, help="payload bytes")
+    parser.add_argument("--count", type=Integer(1), default=5000, help="messages per path")
+    parser.add_argument("--rate", type=Real(above=0), default=1000.0, help="messages/s")
+    parser.add_argument("--size", type=Integer(0, 1 << 24), default=200, help="payload bytes")
 
 
 def run(args: argparse.Namespace) -> int:

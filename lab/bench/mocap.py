@@ -30,7 +30,7 @@ import psutil
 
 from lab.bench import emit
 from lab.localnet import LocalNet
-from minicity.errors import InputError
+from minicity.arguments import Integer, Real
 from minicity.link import Link
 from minicity.stats import percentile
 from schemas import codec
@@ -39,14 +39,17 @@ from schemas.vehicle import MocapPose
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--bodies", type=int, default=60, help="rigid bodies")
-    parser.add_argument("--rate", type=float, default=100.0, help="camera frames/s")
-    parser.add_argument("--truth-rate", type=float, default=50.0,
+    parser.add_argument("--bodies", type=Integer(1, 1000), default=60, help="rigid bodies")
+    parser.add_argument("--rate", type=Real(above=0, hi=1000), default=100.0,
+                        help="camera frames/s")
+    parser.add_argument("--truth-rate", type=Real(above=0, hi=1000), default=50.0,
                         help="truth messages/s/body (the car emulator's default)")
-    parser.add_argument("--latency-ms", type=float, default=5.0, help="emulated latency [ms]")
-    parser.add_argument("--viz-rate", type=float, default=25.0, help="Foxglove poses/s/body")
-    parser.add_argument("--duration", type=float, default=10.0, help="[s] measured")
-    parser.add_argument("--warmup", type=float, default=2.0, help="[s] before measuring")
+    parser.add_argument("--latency-ms", type=Real(0, 1000), default=5.0,
+                        help="emulated latency [ms]")
+    parser.add_argument("--viz-rate", type=Real(0, 1000), default=25.0,
+                        help="Foxglove poses/s/body")
+    parser.add_argument("--duration", type=Real(2, 3600), default=10.0, help="[s] measured")
+    parser.add_argument("--warmup", type=Real(0, 600), default=2.0, help="[s] before measuring")
     parser.add_argument("--via-router", action="store_true",
                         help="every process a client of the router, as in a one-machine run "
                         "(default: peers, the link's default, so a pose takes one hop)")
@@ -84,23 +87,7 @@ def _rates(samples: list[tuple[int, str, int, int, int]], rate: float) -> list[i
     return [per.get((b, sec), 0) for b in bodies for sec in range(first, last + 1)]
 
 
-def _check(args: argparse.Namespace) -> None:
-    """One line and exit 2 for an argument the run could not use."""
-    if args.bodies < 1:
-        raise InputError("--bodies", "", f"must be ≥ 1, got {args.bodies}")
-    if not args.duration >= 2:  # NaN too
-        raise InputError("--duration", "", f"must be ≥ 2 s (rate_hz_min counts whole seconds), "
-                         f"got {args.duration}")
-    for name, strict in (("rate", True), ("truth_rate", True),
-                         ("latency_ms", False), ("viz_rate", False), ("warmup", False)):
-        value = getattr(args, name)
-        if not (value > 0 if strict else value >= 0):  # NaN fails both
-            flag = "--" + name.replace("_", "-")
-            raise InputError(flag, "", f"must be {'>' if strict else '≥'} 0, got {value}")
-
-
 def run(args: argparse.Namespace) -> int:
-    _check(args)
     with LocalNet(mode="client" if args.via_router else "peer") as net:
         cfg = net.group.log_dir / "mocap.yaml"
         cfg.write_text(_config(args.bodies, args.rate, args.latency_ms, args.viz_rate))

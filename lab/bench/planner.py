@@ -54,6 +54,7 @@ from mainframe.planning import (
 )
 from mainframe.safety import Safety
 from mainframe.trajectory import Trajectory, unconstrained
+from minicity.arguments import Integer
 
 COUNTS = (0, 3, 10, 30)  # constraining vehicles per request
 LIMITS = Limits(vmin=0.15, vmax=0.5, umin=-0.45, umax=0.45)  # ALGORITHM.md §7
@@ -211,9 +212,10 @@ def _bench_peer(
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--plans", type=int, default=300, help="requests per count (ours)")
-    parser.add_argument("--peer-plans", type=int, default=50, help="requests per count (peers)")
-    parser.add_argument("--seed", type=int, default=1, help="seed of the generated requests")
+    parser.add_argument("--plans", type=Integer(1), default=300, help="requests per count (ours)")
+    parser.add_argument("--peer-plans", type=Integer(0), default=50,
+                        help="requests per count (peers)")
+    parser.add_argument("--seed", type=Integer(0), default=1, help="seed of the generated requests")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -18,14 +18,16 @@ from mcap.reader import make_reader
 
 from lab.bench import emit
 from lab.localnet import LocalNet
+from minicity.arguments import Integer, Real
 from minicity.link import Link
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--publishers", type=int, default=4)
-    parser.add_argument("--rate", type=float, default=55_000.0, help="combined target msg/s")
-    parser.add_argument("--seconds", type=float, default=5.0)
-    parser.add_argument("--size", type=int, default=200, help="payload bytes")
+    parser.add_argument("--publishers", type=Integer(1, 64), default=4)
+    parser.add_argument("--rate", type=Real(above=0), default=55_000.0,
+                        help="combined target msg/s")
+    parser.add_argument("--seconds", type=Real(above=0, hi=3600), default=5.0)
+    parser.add_argument("--size", type=Integer(0, 1 << 24), default=200, help="payload bytes")
 
 
 def run(args: argparse.Namespace) -> int:

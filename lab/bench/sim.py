@@ -26,29 +26,25 @@ from lab.bench.fleet import city
 from lab.runner import run_sim
 from mainframe.results import compute, read_log
 from mainframe.scenario import load_scenario
+from minicity.arguments import Integer, Real, out_dir
 from minicity.errors import InputError
 from vehicle_agent.agent_cli import AgentShell
 from vehicle_agent.emulator_cli import EmulatorShell
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--cars", type=int, default=50)
-    parser.add_argument("--drones", type=int, default=10)
-    parser.add_argument("--humans", type=int, default=0,
+    parser.add_argument("--cars", type=Integer(1, 200), default=50)
+    parser.add_argument("--drones", type=Integer(0, 250), default=10)
+    parser.add_argument("--humans", type=Integer(0, 200), default=0,
                         help="of the cars, this many driven by scripted humans")
-    parser.add_argument("--seconds", type=float, default=60.0, help="the run's duration")
-    parser.add_argument("--out", help="keep the run here (default: a temporary directory)")
+    parser.add_argument("--seconds", type=Real(1, 3600), default=60.0, help="the run's duration")
+    parser.add_argument("--out", type=out_dir,
+                        help="keep the run here (default: a temporary directory)")
 
 
 def check(args: argparse.Namespace) -> None:
-    if args.cars < 1:
-        raise InputError("--cars", "", f"must be ≥ 1, got {args.cars}")
-    if args.drones < 0:
-        raise InputError("--drones", "", f"must be ≥ 0, got {args.drones}")
-    if not 0 <= args.humans <= args.cars:
+    if args.humans > args.cars:
         raise InputError("--humans", "", f"must be within 0–{args.cars}, got {args.humans}")
-    if not 1.0 <= args.seconds <= 3600.0:
-        raise InputError("--seconds", "", f"must be within 1–3600, got {args.seconds}")
 
 
 def run(args: argparse.Namespace) -> int:
