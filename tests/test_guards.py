@@ -149,6 +149,23 @@ def test_the_agent_brakes_for_a_stopped_car_ahead_whatever_its_reference_says():
     assert core.step(T0 + 20_000_000).kind == "rpm"
 
 
+def test_the_agent_stops_hard_once_the_mainframe_it_saw_is_gone():
+    """Its plans are void for every car at once: e-stop braking, not a gentle stop."""
+    core = AgentCore(ROAD, "7")
+    p = ROAD.paths["P1"].pose(1.0)
+    qz, qw = math.sin(p.heading / 2), math.cos(p.heading / 2)
+    core.on_status(core.params.car.erpm(0.4), T0)
+    core.on_pose(MocapPose(H, "car7", 1, T0, p.x, p.y, 0.0, 0.0, 0.0, qz, qw))
+    core.on_reference(SpeedRef(H, T0 - NS, T0 + NS, "P1", 0.4))
+    core.on_mainframe(False)  # never seen: nothing to lose yet
+    assert core.step(T0).kind == "rpm"
+    core.on_mainframe(True)
+    core.on_mainframe(False)
+    cmd = core.step(T0 + 10_000_000)
+    assert (cmd.kind, cmd.value) == ("brake", core.params.estop_current)
+    assert "mainframe_lost" in core.faults
+
+
 def test_the_scene_carries_each_bodys_speed_over_the_last_period():
     from mocap_bridge.observation import Observation
     from mocap_bridge.scene import SceneBuilder

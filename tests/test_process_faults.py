@@ -48,7 +48,7 @@ def test_an_agent_killed_mid_zone_is_avoided_then_handed_back(tmp_path):
     (kill, restart) = res["process_faults"]
     assert kill["fault"] == "restart agent4" and restart["fault"] == "restart agent4"
     assert kill["detected_s"] <= 0.5  # liveliness: a killed process's token goes at once
-    assert kill["stopped_s"] <= 1.5  # the motor controller's 1 s command timeout, then brakes
+    assert kill["stopped_s"] <= 1.0, kill  # the motor controller's 250 ms timeout, then brakes
     kinds = [(e["kind"], e["vehicle"]) for e in events(tmp_path / "out")]
     assert ("failed", "4") in kinds and ("rejoined", "4") in kinds
     assert kinds.index(("rejoined", "4")) < kinds.index(("done", "4"))
@@ -64,17 +64,17 @@ def test_a_hung_agent_and_a_killed_mocap_bridge_stop_the_cars(tmp_path):
     hang, _resume, mocap = res["process_faults"]
     assert hang["fault"] == "stop agent4" and mocap["fault"] == "kill mocap"
     assert hang["detected_s"] <= 2.0  # the lease (1 s) runs out: its token goes
-    assert hang["stopped_s"] <= 1.6  # no commands: the motor controller's timeout
+    assert hang["stopped_s"] <= 1.0, hang  # no commands: the motor controller's timeout
     assert mocap["stopped_s"] <= 1.0  # every agent's 100 ms pose watchdog, then brakes
     assert res["summary"]["collisions"] == 0
 
 
-def test_a_killed_mainframe_stops_every_car_within_a_second(tmp_path):
+def test_a_killed_mainframe_stops_every_car_within_half_a_second(tmp_path):
     r, res = run(tmp_path, "duration_s: 30\nfaults:\n"
                  "  - {at_s: 7.0, process: mainframe, action: kill}\n")
     assert r.returncode == 0, r.stderr[-3000:]
     (kill,) = res["process_faults"]
-    assert kill["stopped_s"] <= 1.0, kill  # the agents see its token go and brake
+    assert kill["stopped_s"] <= 0.5, kill  # the agents see its token go and brake hard
     assert res["summary"]["collisions"] == 0
     assert res["summary"]["duration_s"] < 20  # the run ended soon after, not at 30 s
 

@@ -33,7 +33,7 @@ from vehicle_agent.body import Body, BodyParams
 from vehicle_agent.bus import open_car_bus
 from vehicle_agent.fleet import car_ids
 from vehicle_agent.hardware import TRUTH_HZ, HardwareParams, VirtualCar
-from vehicle_agent.motor import Motor
+from vehicle_agent.motor import LAB_TIMEOUT_BRAKE_CURRENT, LAB_TIMEOUT_MS, Motor, MotorParams
 
 log = logging.getLogger("minicity.emulator")
 
@@ -59,6 +59,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--status-hz", type=Real(0, 1000), default=50.0, help="VESC STATUS rate")
     parser.add_argument("--status4-hz", type=Real(0, 1000), default=50.0)
     parser.add_argument("--status5-hz", type=Real(0, 1000), default=50.0)
+    parser.add_argument("--timeout-ms", type=Integer(10, 10_000), default=LAB_TIMEOUT_MS,
+                        help="the motor controller's command timeout (VESC timeout_msec)")
+    parser.add_argument("--timeout-brake-current", type=Real(0, 100),
+                        default=LAB_TIMEOUT_BRAKE_CURRENT,
+                        help="[A] braking after the timeout (VESC timeout_brake_current; 0: coast)")
     parser.add_argument("--noise", type=Real(0, 10), default=1.0,
                         help="scale of the body's speed and yaw disturbances (0: none)")
     parser.add_argument("--seed", type=Integer(0), default=0)
@@ -128,7 +133,8 @@ def _start_car(stack: ExitStack, host: Host, car_id: str, pose: tuple[float, flo
     car = VirtualCar(
         HardwareParams(vesc_id=args.vesc_id, status_hz=args.status_hz,
                        status4_hz=args.status4_hz, status5_hz=args.status5_hz),
-        motor=Motor(),
+        motor=Motor(MotorParams(timeout_s=args.timeout_ms / 1000,
+                                timeout_brake_current=args.timeout_brake_current)),
         body=Body(bp, x=x, y=y, yaw=yaw, rng=random.Random(args.seed + i)),
     )
     bus = stack.enter_context(host.can_bus(

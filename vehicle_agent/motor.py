@@ -18,6 +18,13 @@ from vehicle_agent.car import LAB_CAR, CarParams
 Mode = Literal["released", "duty", "current", "brake", "rpm"]
 
 
+# The lab's VESC app settings (VESC Tool → App Settings → General), which the emulator takes by
+# default: a command timeout of 250 ms (12 missed commands at the agents' 50 Hz; the firmware's
+# 1 s lets a car whose agent died drive on for a second) and 10 A of brake current after it.
+LAB_TIMEOUT_MS = 250
+LAB_TIMEOUT_BRAKE_CURRENT = 10.0
+
+
 @dataclass(frozen=True, slots=True)
 class MotorParams:
     car: CarParams = LAB_CAR

@@ -192,10 +192,10 @@ class AgentCore:
             return self._brake(p.brake_current, steer)
         if self.manual_mode:
             return self._manual(now_ns)
-        if self.mainframe_lost:
+        if self.mainframe_lost:  # every car at once: stop as hard as an e-stop, in the lane
             faults.append("mainframe_lost")
             self.mode = "stopping" if self.reference is not None else "idle"
-            return self._brake(p.brake_current, steer)
+            return self._brake(p.estop_current, steer)
         if not pose_ok:
             self.mode = "stopping" if self.reference is not None else "idle"
             return self._brake(p.brake_current, 0.0)
