@@ -31,7 +31,7 @@ from driver_station.shell import CalibrationFailedError, Options, StationShell
 from mainframe.idm import TESTBED, IdmParams
 from mainframe.mapfile import load_map
 from mainframe.roadmap import RoadMap
-from minicity.arguments import Integer, Real, in_file, out_file
+from minicity.arguments import Integer, Real, out_file
 from minicity.config import add_link_args, link_config
 from minicity.errors import InputError
 from minicity.host import Host
@@ -48,7 +48,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--map", required=True, help="map name or file")
     parser.add_argument("--input", choices=["joystick", "keyboard", "script"],
                         default="joystick", help="the driver (default: the first joystick)")
-    parser.add_argument("--mapping", type=in_file, metavar="FILE",
+    parser.add_argument("--mapping", metavar="FILE",
                         help="axis/button mapping (YAML); with --calibrate, where to write it")
     parser.add_argument("--calibrate", action="store_true",
                         help="calibrate the joystick first and write --mapping FILE")

@@ -63,6 +63,24 @@ class ProcessFaultSchedule:
                 child.popen.send_signal(signal.SIGCONT)
         self.stopped.clear()
 
+    def restarting(self, name: str) -> bool:
+        """Whether process `name` is down on purpose and due to start again."""
+        return any(p.step == "restart" and p.fault.process == name for p in self.pending)
+
+    def latest(self, name: str) -> Child | None:
+        """Process `name`'s latest instance (a restart's, after one)."""
+        return self._child(name)
+
+    def last_words(self, name: str) -> str:
+        """How process `name` ended: killed on purpose, or its exit code and last line."""
+        child = self._child(name)
+        if child is None or child.returncode() is None:
+            return "running"
+        if child.pid in self.killed:
+            return "killed by the scenario's fault"
+        tail = child.stderr_tail().strip().splitlines()
+        return f"exit code {child.returncode()}" + (f": {tail[-1]}" if tail else "")
+
     def _child(self, name: str) -> Child | None:
         return next((c for c in reversed(self.children) if c.name == name), None)
 

@@ -33,6 +33,7 @@ from mainframe.plots import plot_all
 from mainframe.results import compute, read_log
 from mainframe.scenario import Scenario, load_scenario
 from mainframe.world import World
+from minicity import runlog
 from minicity.arguments import Integer, in_file, out_dir
 from minicity.errors import InputError, MinicityError
 from minicity.faults import rule_under
@@ -151,6 +152,7 @@ def experiment(scenario: Scenario, seeds: list[int], out: Path, mode: str,
     (a fault campaign wants to know what a stopped run did, and to go on with the next)."""
     out.mkdir(parents=True, exist_ok=True)
     mcap = out / "run.mcap"
+    runlog.remove(mcap)  # an earlier experiment's log: a recorder would continue it
     stopped: list[str] = []
     if mode == "sim":
         windows = [s.window for s in run_sim(scenario, seeds, out, mcap, variant, prefix)]
@@ -172,14 +174,16 @@ _TERMINATED = threading.Event()
 
 
 def _raise_on_sigterm() -> None:
-    """SIGTERM as Ctrl-C. An exception raised where Python ignores exceptions (a fork handler
-    while a child is spawned, a finalizer) is lost, so the waiting loops also check the flag."""
+    """SIGTERM as Ctrl-C, and Ctrl-C remembered. An exception raised where Python ignores
+    exceptions (a fork handler while a child is spawned, a finalizer) is lost, so the waiting
+    loops also check the flag."""
 
     def on_term(_sig: int, _frame: object) -> None:
         _TERMINATED.set()
         raise KeyboardInterrupt
 
     signal.signal(signal.SIGTERM, on_term)
+    signal.signal(signal.SIGINT, on_term)
 
 
 # --- sim --------------------------------------------------------------------------------------
@@ -222,28 +226,34 @@ def _run_hil(scenario: Scenario, seeds: list[int], out: Path, mcap: Path,
     with LocalNet(logs, prefix=prefix, join=connect, endpoint=endpoint,
                   credentials=files, sites=sites) as net:
         rec = recorder_process(mcap)
-        recorder = net.start(net.group, rec.name, rec.kind, rec.id, *rec.args)
+        recorder: Child | None = None
         with Link(net.config_for("runner", "main"), "runner", "main",
                   follow_faults=False) as link:
-            _wait_alive(link, {("recorder", "rec")}, [recorder], 20)
             for k, seed in enumerate(seeds):
+                if recorder is None or recorder.returncode() is not None:
+                    # the first run, or the last one's recorder went (restarted within it,
+                    # in its group): a recorder for this run, continuing the log
+                    recorder = net.start(net.group, rec.name, rec.kind, rec.id, *rec.args)
+                    _wait_alive(link, {("recorder", "rec")}, [recorder], 20)
                 t_from = time.time_ns()
                 try:
                     windows.append(_hil_run(net, link, scenario, k + 1, seed, logs, variant,
-                                            len(seeds), per_process))
+                                            len(seeds), per_process, recorder))
                 except RunFailedError as exc:
                     if stopped is None or not exc.safety_stop:
                         raise
                     log.warning("run %d: %s", k + 1, exc)
                     stopped.append(f"seed {seed}: {exc}")
                     windows.append((t_from, time.time_ns()))
-        recorder.popen.send_signal(signal.SIGINT)
-        net.group.wait(recorder, 60)
+        if recorder is not None and recorder.returncode() is None:
+            recorder.popen.send_signal(signal.SIGINT)
+            net.group.wait(recorder, 60)
     return windows
 
 
 def _hil_run(net: LocalNet, link: Link, scenario: Scenario, k: int, seed: int, logs: Path,
-             variant: str | None, total: int, per_process: int = 1) -> tuple[int, int]:
+             variant: str | None, total: int, per_process: int,
+             recorder: Child) -> tuple[int, int]:
     world = World(scenario, 0)  # where each car waits (the mainframe computes the same)
     mocap_cfg = logs / f"mocap-run{k}.json"
     mocap_cfg.write_text(json.dumps(mocap_config(scenario, seed)))
@@ -269,7 +279,7 @@ def _hil_run(net: LocalNet, link: Link, scenario: Scenario, k: int, seed: int, l
                                           for r in scenario.link_faults]))
         control.put(RunControl(control.header(), "start", k, seed, epoch))
         schedule = ProcessFaultSchedule(
-            scenario.process_faults, epoch, group, children,
+            scenario.process_faults, epoch, group, [recorder, *children],
             lambda what: control.put(RunControl(control.header(), "fault", k, seed, epoch,
                                                 reason=what)))
         try:
@@ -405,6 +415,13 @@ def _check_children(children: list[Child],
             raise RunFailedError(f"{c.name} exited with code {rc}:\n{c.stderr_tail()}")
 
 
+def _recorder_lost(schedule: ProcessFaultSchedule) -> bool:
+    """The run's recorder is not running and not about to start again."""
+    rec = schedule.latest("recorder")
+    return rec is not None and rec.returncode() is not None and not schedule.restarting(
+        "recorder")
+
+
 def _progress(scenario: Scenario, epoch: int, status: list[MainframeStatus],
               children: list[Child], k: int, total: int,
               schedule: ProcessFaultSchedule) -> None:
@@ -415,9 +432,18 @@ def _progress(scenario: Scenario, epoch: int, status: list[MainframeStatus],
     last_line = 0.0
     done_since: float | None = None
     n = sum(not v.human for v in scenario.spec.vehicles)
+    lost_recorder = False
     while time.time_ns() < min(deadline, schedule.end_ns or deadline):
         schedule.step(time.time_ns())
         _check_children(children, schedule)
+        if not lost_recorder and _recorder_lost(schedule):
+            why = schedule.last_words("recorder")
+            if scenario.spec.on_recorder_loss == "stop":
+                raise RunFailedError(f"run {k} stopped: the recorder is gone ({why}) and the "
+                                     "scenario does not run unrecorded (on_recorder_loss)")
+            lost_recorder = True
+            log.warning("run %d: the recorder is gone (%s); running on unrecorded "
+                        "(on_recorder_loss: run_on)", k, why)
         st = status[-1] if status else None
         if st is not None and st.stopped:
             raise RunFailedError(f"run {k} stopped by the safety monitor: {st.reason}",

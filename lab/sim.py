@@ -62,6 +62,10 @@ def refuse(scenario: Scenario, procs: list[SimProc]) -> None:
         if v.physical:
             raise InputError(scenario.source, f"vehicles[{i}].physical", "a physical car "
                              "drives in real time: run hil")
+    for i, f in enumerate(scenario.spec.faults):
+        if f.get("process") == "recorder":
+            raise InputError(scenario.source, f"faults[{i}].process", "in sim the recorder "
+                             "writes the run's log inside this process: its faults run in hil")
     for p in procs:
         if p.argv[0] not in SIM_COMMANDS:
             raise InputError(scenario.source, "vehicles", f"--mode sim cannot run {p.name} "

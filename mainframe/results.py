@@ -19,10 +19,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from mcap.reader import make_reader
-
 from mainframe.feasibility import feasible_set
 from mainframe.scenario import Scenario
+from minicity import runlog
 from minicity.geometry import quaternion_yaw
 from schemas import codec
 from schemas.aerial import CommandResult
@@ -69,39 +68,38 @@ def read_log(path: str | Path, prefix: str, t_from: int = 0, t_to: int = 1 << 62
     log = RunLog()
     truth: dict[str, list[Sample]] = defaultdict(list)
     real: dict[str, list[tuple[int, float, float, float]]] = defaultdict(list)
-    with open(path, "rb") as f:
-        for _, channel, message in make_reader(f).iter_messages(log_time_order=True):
-            if not t_from <= message.log_time <= t_to:
-                continue
-            log.messages += 1
-            log.first_ns = log.first_ns or message.log_time
-            log.last_ns = message.log_time
-            topic = keys.topic_of(channel.topic)
-            try:
-                if topic is TRUTH:
-                    t: TruthPose = codec.decode(message.data, TruthPose)
-                    truth[t.body].append((t.header.stamp_ns, t.x, t.y, t.yaw, t.v))
-                elif topic is MOCAP:
-                    m: MocapPose = codec.decode(message.data, MocapPose)
-                    if m.origin == "real":
-                        real[m.body].append((m.capture_ns, m.x, m.y, quaternion_yaw(
-                            m.qx, m.qy, m.qz, m.qw)))
-                elif topic is ZONE_EVENT:
-                    log.events.append(codec.decode(message.data, ZoneEvent))
-                elif topic is DRONE_RESULT:
-                    log.drone_results.append(codec.decode(message.data, CommandResult))
-                elif topic is MAINFRAME_STATUS:
-                    st = codec.decode(message.data, MainframeStatus)
-                    for host, ms in st.clock_offsets_ms.items():
-                        log.clock_ms[host] = max(log.clock_ms.get(host, 0.0), abs(ms))
-                elif topic is RUN_CONTROL:
-                    run = codec.decode(message.data, RunControl)
-                    if run.command == "start":
-                        log.epoch_ns = run.epoch_ns
-                    elif run.command == "fault":
-                        log.faults.append((run.header.stamp_ns, run.reason))
-            except ValueError:
-                continue  # the log keeps garbage too; results ignore it
+    for _, channel, message in runlog.messages(path):
+        if not t_from <= message.log_time <= t_to:
+            continue
+        log.messages += 1
+        log.first_ns = log.first_ns or message.log_time
+        log.last_ns = message.log_time
+        topic = keys.topic_of(channel.topic)
+        try:
+            if topic is TRUTH:
+                t: TruthPose = codec.decode(message.data, TruthPose)
+                truth[t.body].append((t.header.stamp_ns, t.x, t.y, t.yaw, t.v))
+            elif topic is MOCAP:
+                m: MocapPose = codec.decode(message.data, MocapPose)
+                if m.origin == "real":
+                    real[m.body].append((m.capture_ns, m.x, m.y, quaternion_yaw(
+                        m.qx, m.qy, m.qz, m.qw)))
+            elif topic is ZONE_EVENT:
+                log.events.append(codec.decode(message.data, ZoneEvent))
+            elif topic is DRONE_RESULT:
+                log.drone_results.append(codec.decode(message.data, CommandResult))
+            elif topic is MAINFRAME_STATUS:
+                st = codec.decode(message.data, MainframeStatus)
+                for host, ms in st.clock_offsets_ms.items():
+                    log.clock_ms[host] = max(log.clock_ms.get(host, 0.0), abs(ms))
+            elif topic is RUN_CONTROL:
+                run = codec.decode(message.data, RunControl)
+                if run.command == "start":
+                    log.epoch_ns = run.epoch_ns
+                elif run.command == "fault":
+                    log.faults.append((run.header.stamp_ns, run.reason))
+        except ValueError:
+            continue  # the log keeps garbage too; results ignore it
     log.truth = {b: sorted(s) for b, s in truth.items()}
     for body, poses in real.items():  # physical cars have no emulator: mocap is their truth
         if body not in log.truth:

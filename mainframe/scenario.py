@@ -91,7 +91,8 @@ class ProcessFault(msgspec.Struct, forbid_unknown_fields=True, frozen=True):
 
     `kill`: SIGKILL. `stop`: SIGSTOP for `for_s`, then SIGCONT (a hung process whose
     connections stay open). `restart`: SIGKILL, and the same command again `for_s` later.
-    `process` names a part of the run: agent<id>, emulator<id>, station<id>, mocap, mainframe.
+    `process` names a part of the run: agent<id>, emulator<id>, station<id>, mocap, mainframe,
+    recorder (hil: restarted, it continues the log in the run's next part).
     """
 
     at_s: float
@@ -117,6 +118,9 @@ class ScenarioFile(msgspec.Struct, forbid_unknown_fields=True):
     # `process`, `action`, `at_s`), in one list; `Scenario.link_faults`/`process_faults`
     faults: list[dict[str, object]] = []
     drones: list[DroneSpec] = []
+    # the recorder gone mid-run (a full disk, killed, not restarted): stop the run safely
+    # (every car e-stopped, the run failed), or run on unrecorded
+    on_recorder_loss: Literal["stop", "run_on"] = "stop"
     variants: dict[str, dict[str, object]] = {}  # name → overrides, e.g. {baseline: {...}}
 
 
@@ -197,9 +201,10 @@ def _faults(spec: ScenarioFile, source: str) -> tuple[list[FaultRule], list[Proc
             continue
         name = fault.process
         car = name.removeprefix("agent").removeprefix("emulator").removeprefix("station")
-        if name not in ("mainframe", "mocap") and (car == name or car not in ids):
+        if name not in ("mainframe", "mocap", "recorder") and (car == name or car not in ids):
             raise InputError(source, f"{where}.process", f"{name!r} is no process of this "
-                             "run (agent<id>, emulator<id>, station<id>, mocap, mainframe)")
+                             "run (agent<id>, emulator<id>, station<id>, mocap, mainframe, "
+                             "recorder)")
         if fault.action == "restart" and name == "mainframe":
             raise InputError(source, f"{where}.action", "the mainframe cannot be restarted "
                              "within a run (its world starts with the run)")

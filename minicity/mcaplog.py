@@ -99,6 +99,11 @@ class McapLog:
             self._channels[key] = channel
         return channel
 
+    @property
+    def size(self) -> int:
+        """[bytes] written to the file so far (whole chunks; the open one is in memory)."""
+        return self._file.tell()
+
     def flush(self) -> None:
         """Close the current chunk and push it to the file (readable after a kill -9)."""
         self._writer.flush()
@@ -109,3 +114,14 @@ class McapLog:
         self._closed = True
         self._writer.finish()
         self._file.close()
+
+    def abandon(self) -> None:
+        """Close the file without writing more (the disk is full, a write failed): it stays
+        readable up to its last whole chunk (minicity.runlog reads it so)."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._file.close()
+        except OSError:
+            pass  # what the buffer held could not be written either

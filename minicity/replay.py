@@ -15,8 +15,8 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from mcap.exceptions import McapError
-from mcap.reader import make_reader
 
+from minicity import runlog
 from minicity.arguments import Real, in_file
 from minicity.config import add_link_args, link_config
 from minicity.errors import InputError
@@ -28,22 +28,16 @@ log = logging.getLogger("minicity.replay")
 
 
 def recorded_prefix(path: str | Path) -> str | None:
-    """The key prefix the recorder wrote in the file's metadata."""
-    with open(path, "rb") as f:
-        for record in make_reader(f).iter_metadata():
-            if record.name == "minicity":
-                return record.metadata.get("prefix")
-    return None
+    """The key prefix the recorder wrote in the log's metadata."""
+    return (runlog.metadata(path, "minicity") or {}).get("prefix")
 
 
 def recorded(path: str | Path) -> Iterator[tuple[str, int, bytes]]:
-    """(key, log_time_ns, payload) of every data message in log-time order."""
-    with open(path, "rb") as f:
-        reader = make_reader(f)
-        for schema, channel, message in reader.iter_messages(log_time_order=True):
-            if schema is not None and schema.name == LIVELINESS_SCHEMA:
-                continue
-            yield channel.topic, message.log_time, message.data
+    """(key, log_time_ns, payload) of every data message in log-time order (every part)."""
+    for schema, channel, message in runlog.messages(path):
+        if schema is not None and schema.name == LIVELINESS_SCHEMA:
+            continue
+        yield channel.topic, message.log_time, message.data
 
 
 def configure(parser: argparse.ArgumentParser) -> None:

@@ -344,7 +344,7 @@ def test_the_cli_reports_a_bad_config_in_one_line_exit_2(tmp_path):
     r = subprocess.run([sys.executable, "-m", "lab.cli", "mocap", str(path), "--rate", "-1"],
                        capture_output=True, text=True, timeout=30)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
-    assert "rate_hz" in r.stderr
+    assert "--rate" in r.stderr
 
 
 # --- messages and wire formats ----------------------------------------------------------------

@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 import os
 import signal
+import subprocess
+import sys
 import time
 from collections import Counter
 
@@ -15,6 +17,7 @@ from mcap.records import Channel, Message
 from mcap.stream_reader import StreamReader
 
 from helpers import last_json, wait_output, wait_until
+from minicity import runlog
 from minicity.link import Link
 from schemas.keys import ALIVE, BENCH
 
@@ -138,3 +141,74 @@ def test_garbage_is_recorded_as_is_and_the_recorder_lives(link_env, tmp_path):
     junk = [m.data for _, c, m in messages if c.topic.endswith("/bench/junk")]
     assert junk == [b"\xff\x00junk", b'{"header": 5}', b"[]"]
     assert any(c.topic.endswith("/not/in/registry") and s is None for s, c, _ in messages)
+
+
+def bench_counts(path) -> Counter:
+    """Messages per bench stream over every part of the log at `path`."""
+    return Counter(c.topic.rsplit("/", 1)[-1] for _, c, _ in runlog.messages(path)
+                   if "/bench/" in c.topic)
+
+
+def publish(link_env, stream: str, count: int, rate: int = 2000, size: int = 200) -> None:
+    pub = link_env.spawn(f"pub-{stream}", "probe", "pub", "--count", str(count), "--rate",
+                         str(rate), "--size", str(size), "--stream", stream, "--id", stream)
+    assert link_env.group.wait(pub, 60) == 0, pub.stderr_tail()
+
+
+def test_started_again_after_kill_9_it_continues_the_run_in_its_next_part(link_env, tmp_path):
+    path = tmp_path / "run.mcap"
+    rec = start_recorder(link_env, path)
+    publish(link_env, "before", 2000)
+    time.sleep(1.2)  # more than the flush interval: everything is in a whole chunk
+    os.kill(rec.pid, signal.SIGKILL)
+    link_env.group.wait(rec, 10)
+    again = start_recorder(link_env, path)
+    publish(link_env, "after", 2000)
+    time.sleep(0.3)
+    again.popen.send_signal(signal.SIGINT)
+    assert link_env.group.wait(again, 30) == 0, again.stderr_tail()
+    assert runlog.parts(path) == [path, tmp_path / "run.1.mcap"]
+    assert not runlog.finished(path) and runlog.finished(tmp_path / "run.1.mcap")
+    assert bench_counts(path) == {"before": 2000, "after": 2000}
+
+
+@pytest.mark.parametrize("split", [("--split-size", "0.02"), ("--split-duration", "0.6")])
+def test_a_split_log_is_whole_parts_that_hold_every_message(link_env, tmp_path, split):
+    path = tmp_path / "run.mcap"
+    rec = start_recorder(link_env, path, *split)
+    publish(link_env, "s", 8000, rate=3000)
+    time.sleep(0.3)
+    rec.popen.send_signal(signal.SIGINT)
+    assert link_env.group.wait(rec, 30) == 0, rec.stderr_tail()
+    parts = runlog.parts(path)
+    assert len(parts) >= 3, parts
+    assert all(runlog.finished(p) for p in parts)
+    assert bench_counts(path) == {"s": 8000}
+
+
+def test_a_full_disk_ends_the_recording_in_one_line_and_the_file_stays_readable(link_env,
+                                                                                 tmp_path):
+    if subprocess.run(["unshare", "-Urm", "true"], capture_output=True).returncode != 0:
+        pytest.skip("no user namespaces here: no private tmpfs to fill")
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    py = sys.executable
+    script = (f'mount -t tmpfs -o size=64k tmpfs {disk} || exit 9\n'
+              f'{py} -m lab.cli record {disk}/run.mcap --id rec --duration 20\n'
+              f'echo "rc=$?"\n'
+              f'{py} -c "import sys; from minicity import runlog; '
+              f'print(\'read\', sum(1 for _ in runlog.messages(sys.argv[1])))" {disk}/run.mcap\n')
+    rec = link_env.group.spawn("recorder", ["unshare", "-Urm", "sh", "-c", script],
+                               expected_exit=True)
+    with Link(link_env.config, "test", "wait-rec", follow_faults=False) as link:
+        assert wait_until(lambda: ("recorder", "rec") in link.alive(), 15), rec.stderr_tail()
+    publish(link_env, "big", 8000, rate=4000)
+    assert link_env.group.wait(rec, 30) == 0, rec.stderr_tail()
+    out = rec.stdout_path.read_text()
+    assert "rc=1" in out, out
+    read = int(out.split("read ")[1].split()[0])
+    assert read > 0, out  # what was written before the disk filled
+    err = rec.stderr_tail()
+    assert "Traceback" not in err, err
+    (line,) = [ln for ln in err.splitlines() if "minicity record: error:" in ln]
+    assert f"{disk}/run.mcap" in line and "No space left on device" in line, line

@@ -93,12 +93,12 @@ def test_a_hung_agent_and_a_killed_bridge_stop_the_cars_safely(tmp_path):
     assert res["summary"]["collisions"] == 0
 
 
-def test_a_killed_mainframe_stops_every_car_within_a_second(tmp_path):
+def test_a_killed_mainframe_stops_every_car_within_half_a_second(tmp_path):
     path = scenario_file(tmp_path, "duration_s: 30\nfaults:\n"
                          "  - {at_s: 7.0, process: mainframe, action: kill}\n")
     res = experiment(load_scenario(path), [1], tmp_path / "out", "sim", plots=False)
     (kill,) = res["process_faults"]
-    assert kill["stopped_s"] <= 1.0, kill  # the agents see its token go and brake
+    assert kill["stopped_s"] <= 0.5, kill  # the agents see its token go and brake hard
     assert res["summary"]["collisions"] == 0
     assert res["summary"]["duration_s"] < 20  # the run ended soon after, not at 30 s
 
@@ -107,6 +107,8 @@ def test_a_killed_mainframe_stops_every_car_within_a_second(tmp_path):
     ("  - {id: '9', path: P2, release_s: 9.0, entry_speed: 0.4, physical: true,\n"
      "     can_interface: socketcan, can_channel: can0}\nmocap: {system: vicon}\n",
      "vehicles[3].physical"),
+    ("faults:\n  - {key: 'mocap/**', loss: 0.1}\n"
+     "  - {at_s: 3.0, process: recorder, action: restart, for_s: 1.0}\n", "faults[1].process"),
 ])
 def test_what_sim_cannot_run_is_one_line_naming_the_file_and_field(tmp_path, capsys, body,
                                                                     field):

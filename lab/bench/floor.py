@@ -89,13 +89,13 @@ def costs() -> dict[str, float]:
 def run(args: argparse.Namespace) -> int:
     ran = measure(args.cars, max(1, args.cars // 5), 0, args.seconds)
     per = ran["per_car_s"]
-    cost = costs()
-    floor = {k: per[k] * cost[k] / 1000 for k in per}
+    cost = {k: round(v, 3) for k, v in costs().items()}
+    floor = {k: per[k] * cost[k] / 1000 for k in per}  # from the figures printed
     emit({
         "bench": "floor",
         "cars": args.cars,
         "per_car_s": per,
-        "cost_us": {k: round(v, 2) for k, v in cost.items()},
+        "cost_us": cost,
         "floor_ms_per_car_s": {**{k: round(v, 2) for k, v in floor.items()},
                                "total": round(sum(floor.values()), 2)},
         "measured_ms_per_car_s": round(ran["cpu_s_per_car_s"] * 1000, 2),
