@@ -349,7 +349,7 @@ class CavCore:
         else:
             v0 = min(max(self.v, self.params.vmin), self.params.vmax)
             t0 = now_ns + int(max(d, 0.0) / max(self.v, 0.05) * NS)
-        return self._ask(z, t0, v0, now_ns, others)
+        return self._ask(z, t0, v0, now_ns, others, hold=True)
 
     def _query(self, t0_ns: int, v0: float) -> PlanQuery:
         return PlanQuery(self.id, self.path_id, (t0_ns - self.epoch_ns) / NS, v0,
@@ -363,13 +363,22 @@ class CavCore:
                    t0_ns=self.epoch_ns + round(answer.t0 * NS), tf_ns=tf,
                    a=answer.a, b=answer.b, c=answer.c, d=answer.d)
 
-    def _ask(self, z: ZoneOnPath, t0: int, v0: float, now_ns: int, others: Others) -> Ref:
+    def _ask(self, z: ZoneOnPath, t0: int, v0: float, now_ns: int, others: Others,
+             hold: bool = False) -> Ref | None:
+        """A plan entering at t0 with v0. `hold`: the reference in force brings the car to the
+        entry at t0 (the run-up's own entry, or its speed held): it stays until t0 and the plan
+        takes over there. Sent at once, the plan would have the car at the entry already (a
+        trajectory holds its start before t0): the car would lunge for it, arrive early and
+        brake — a dip at every entry."""
         answer, us = others.plan(z.zone, self._query(t0, v0))
         if answer.feasible:
             self.events.append(Event("plan", self.id, z.zone, now_ns, v0, answer, us))
             self.mode = "zone"
             self._entered = False
             self.plan = self._plan_ref(z, answer)
+            if hold and self.plan.t0_ns > now_ns:
+                self._queued = self.plan
+                return None
             return self.plan
         self.events.append(Event("no_plan", self.id, z.zone, now_ns, v0, answer, us))
         self.mode = "fallback"
