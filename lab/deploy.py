@@ -56,9 +56,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="number of runs (default: the scenario's)")
     parser.add_argument("--no-plots", action="store_true")
     parser.add_argument("--insecure", action="store_true",
-                        help="--local-netns: no credentials and no access control (by default "
-                             "each router admits from its host's processes what their roles may "
-                             "publish, and the routers trust each other)")
+                        help="--local-netns: no credentials, no access control, plain TCP (by "
+                             "default mutual TLS on every link, each router admits from its "
+                             "host's processes what their roles may publish, and the routers "
+                             "trust each other)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -76,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     hosts = {h.name: h.address for h in plan.hosts}
     with NetnsLab(hosts) as lab:
-        sites = plan_sites(plan, {h: lab.launch(h) for h in hosts})
+        sites = plan_sites(plan, {h: lab.launch(h) for h in hosts}, tls=not args.insecure)
         (out / "sites.json").write_bytes(msgspec.json.encode(sites))
         (out / "deploy.json").write_text(json.dumps({
             "plan": str(args.plan), "scenario": scenario.name,
@@ -118,7 +119,7 @@ def commands(plan: DeployPlan, scenario: Scenario, procs: list[Proc], out: Path,
              seed: int) -> str:
     """Per host, the shell commands that start its part of run 1."""
     mocap_cfg = out / "logs" / "mocap-run1.json"
-    sites = plan_sites(plan)
+    sites = plan_sites(plan, tls=any(h.credentials for h in plan.hosts))  # `minicity secure`
     by_host: dict[str, list[str]] = {h.name: [] for h in plan.hosts}
     for p in procs:
         site = site_of(sites, p.kind, p.id)

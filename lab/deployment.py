@@ -129,8 +129,21 @@ def local_endpoint(h: HostSpec) -> str:
     return f"tcp/127.0.0.1:{router_endpoint(h).rsplit(':', 1)[1]}"
 
 
-def plan_sites(plan: DeployPlan, launch: dict[str, tuple[str, ...]] | None = None) -> list[Site]:
-    """The plan's hosts as sites; `launch` gives each host's argv prefix (default none)."""
+def over_tls(endpoint: str) -> str:
+    """The same address over TLS (`tcp/10.0.0.2:7447` → `tls/10.0.0.2:7447`)."""
+    proto, _, rest = endpoint.partition("/")
+    return f"tls/{rest}" if proto == "tcp" else endpoint
+
+
+def address_of(endpoint: str) -> str:
+    """An endpoint's host (`tls/10.0.0.2:7447` → `10.0.0.2`)."""
+    return endpoint.partition("/")[2].rsplit(":", 1)[0].strip("[]")
+
+
+def plan_sites(plan: DeployPlan, launch: dict[str, tuple[str, ...]] | None = None,
+               tls: bool = False) -> list[Site]:
+    """The plan's hosts as sites; `launch` gives each host's argv prefix (default none);
+    `tls`: every router and every process meet over `tls/` endpoints (a secured lab)."""
     core = plan.hosts[0]
     out = []
     for h in plan.hosts:
@@ -138,9 +151,13 @@ def plan_sites(plan: DeployPlan, launch: dict[str, tuple[str, ...]] | None = Non
         if h.clock_skew_ms:
             env["MINICITY_CLOCK_SKEW_MS"] = f"{h.clock_skew_ms:g}"
         is_core = h is core
+        listen = (router_endpoint(h), local_endpoint(h)) if is_core else (local_endpoint(h),)
+        upstream = None if is_core else router_endpoint(core)
+        if tls:
+            listen = tuple(map(over_tls, listen))
+            upstream = upstream and over_tls(upstream)
         out.append(Site(
-            h.name, local_endpoint(h), tuple(h.runs),
-            listen=(router_endpoint(h), local_endpoint(h)) if is_core else (local_endpoint(h),),
-            upstream=None if is_core else router_endpoint(core), interface=h.interface,
+            h.name, over_tls(local_endpoint(h)) if tls else local_endpoint(h), tuple(h.runs),
+            listen=listen, upstream=upstream, interface=h.interface,
             launch=(launch or {}).get(h.name, ()), env=env))
     return out

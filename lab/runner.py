@@ -125,8 +125,9 @@ def _credentials(args: argparse.Namespace, scenario: Scenario, out: Path,
     if sites and not args.insecure:  # a deployment: a router per site, trusting each other
         home = site_of(sites, "runner", "main")
         endpoint = home.endpoint if home else sites[0].endpoint
+        tls = endpoint.startswith("tls/")  # `minicity deploy` chose: TLS unless --insecure
         return endpoint, write_lab(scenario, out / "logs" / "secure", endpoint, args.prefix,
-                                   sites)
+                                   sites, tls)
     if args.credentials:
         if not args.connect:
             raise InputError("--credentials", "", "needs --connect (the lab's router)")

@@ -17,17 +17,21 @@ import argparse
 import os
 import secrets
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import msgspec
 import yaml
 
-from lab.deployment import Site, load_plan, plan_sites, site_of
+from lab.deployment import Site, address_of, load_plan, over_tls, plan_sites, site_of
 from mainframe.scenario import Scenario, load_scenario
 from minicity.arguments import in_file, out_dir
 from minicity.config import DEFAULT_ROUTER, LinkConfig
 from minicity.errors import InputError
 from schemas.access import Principal, access_control
 from schemas.keys import Keys
+
+if TYPE_CHECKING:  # lab.tls needs the `tls` extra (cryptography): imported when TLS is on
+    from lab.tls import HostFiles
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -41,6 +45,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--endpoint", default=DEFAULT_ROUTER,
                         help=f"the router's endpoint (default {DEFAULT_ROUTER})")
     parser.add_argument("--prefix", default="minicity", help="key prefix of the lab")
+    parser.add_argument("--no-tls", action="store_true",
+                        help="plain TCP links (default: a lab CA, a certificate per host in "
+                             "DIR/tls, mutual TLS on every link)")
 
 
 def principals(scenario: Scenario) -> list[Principal]:
@@ -58,11 +65,14 @@ def principals(scenario: Scenario) -> list[Principal]:
 
 
 def write_lab(scenario: Scenario, out: Path, endpoint: str, prefix: str,
-              sites: list[Site] | None = None) -> dict[str, Path]:
+              sites: list[Site] | None = None, tls: bool = False) -> dict[str, Path]:
     """Generate every file; returns user → its link config file (the routers' too). With
     `sites` (a deployment), one router per site, `router-<site>`, each with the ACL and the
-    trust between routers (`schemas.access`); `endpoint` is then the runner's site's."""
+    trust between routers (`schemas.access`); `endpoint` is then the runner's site's. `tls`
+    (the endpoints are `tls/` ones): a lab CA and a certificate per host in `out/tls`, and
+    mutual TLS on every link, each process showing its host's certificate."""
     out.mkdir(parents=True, exist_ok=True)
+    hosts = _certificates(out / "tls", endpoint, sites) if tls else {}
     people = principals(scenario)
     if sites:
         people = [p for p in people if p.kind != "router"]
@@ -79,21 +89,40 @@ def write_lab(scenario: Scenario, out: Path, endpoint: str, prefix: str,
             site = routers.get(p.user)
             acl = access_control(Keys(prefix), people, list(routers),
                                  site.interface if site and site.upstream else None)
+            tls_settings = hosts[site.name if site else "main"].zenoh(True) if tls else {}
             cfg = LinkConfig(mode="router",
                              connect=[site.upstream] if site and site.upstream else [],
                              listen=list(site.listen) if site else [endpoint], prefix=prefix,
                              zenoh={**auth,
                                     "transport/auth/usrpwd/dictionary_file":
                                         str(credentials.resolve()),
-                                    "access_control": acl})
+                                    "access_control": acl, **tls_settings})
         else:  # a client: everything it sends passes its router's access control
             site = site_of(sites, p.kind, p.id) if sites else None
+            tls_settings = hosts[site.name if site else "main"].zenoh(False) if tls else {}
             cfg = LinkConfig(mode="client", connect=[site.endpoint if site else endpoint],
-                             listen=[], prefix=prefix, gossip=False, zenoh=auth)
+                             listen=[], prefix=prefix, gossip=False,
+                             zenoh={**auth, **tls_settings})
         path = out / f"{p.user}.yaml"
         _private(path, yaml.safe_dump(msgspec.to_builtins(cfg), sort_keys=False))
         files[p.user] = path
     return files
+
+
+def _certificates(folder: Path, endpoint: str, sites: list[Site] | None) -> dict[str, HostFiles]:
+    """The lab CA and one certificate per host (`main` without sites), each naming the
+    addresses its router is reached at, loopback included (its own processes')."""
+    try:
+        from lab.tls import LabCa
+    except ImportError:
+        raise InputError("secure", "", "TLS needs the `tls` extra: pip install "
+                         "'minicity[tls]' (or --no-tls)") from None
+    ca = LabCa(folder)
+    local = ["127.0.0.1", "localhost"]
+    if not sites:
+        return {"main": ca.issue("main", [address_of(endpoint), *local])}
+    return {s.name: ca.issue(s.name, [*(address_of(e) for e in (s.endpoint, *s.listen)), *local])
+            for s in sites}
 
 
 def private_lab(scenario: Scenario, out: Path, prefix: str) -> tuple[str, dict[str, Path]]:
@@ -113,18 +142,21 @@ def _private(path: Path, text: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    tls = not args.no_tls
     if args.plan:
         plan, scenario = load_plan(args.plan)
-        sites = plan_sites(plan)
-        files = write_lab(scenario, Path(args.out), sites[0].endpoint, plan.prefix, sites)
+        sites = plan_sites(plan, tls=tls)
+        files = write_lab(scenario, Path(args.out), sites[0].endpoint, plan.prefix, sites, tls)
         routers = ", ".join(f"router-{s.name}.yaml" for s in sites)
     elif args.scenario:
         scenario = load_scenario(args.scenario)
-        files = write_lab(scenario, Path(args.out), args.endpoint, args.prefix)
+        endpoint = over_tls(args.endpoint) if tls else args.endpoint
+        files = write_lab(scenario, Path(args.out), endpoint, args.prefix, tls=tls)
         routers = str(files["router-main"])
     else:
         raise InputError("secure", "", "name a scenario or --plan PLAN")
-    print(f"wrote {Path(args.out) / 'credentials.txt'} and {len(files)} link configs "
+    certs = f", the lab CA and host certificates in {Path(args.out) / 'tls'}" if tls else ""
+    print(f"wrote {Path(args.out) / 'credentials.txt'}{certs} and {len(files)} link configs "
           f"(routers: {routers}); start each process with --link-config "
           f"{Path(args.out)}/<kind>-<id>.yaml")
     return 0

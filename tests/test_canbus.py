@@ -17,8 +17,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from helpers import examples
+from minicity.supervisor import ProcessGroup
 from schemas import canframes as cf
-from vehicle_agent.canbus import bus_dir, pack, unpack
+from vehicle_agent.canbus import pack, unpack
 
 
 @pytest.fixture
@@ -67,22 +68,21 @@ def test_frames_cross_processes_and_channels_are_isolated(channel):
 @pytest.mark.hil
 def test_python_can_logger_works_on_the_bus(channel, tmp_path):
     log_file = tmp_path / "frames.log"
-    env = {**os.environ}
-    logger = subprocess.Popen(
-        [sys.executable, "-m", "can.logger", "-i", "minicity", "-c", channel, "-f",
-         str(log_file)],
-        env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-    )
-    try:
+    with ProcessGroup(tmp_path / "logs", env={"PYTHONUNBUFFERED": "1"}) as group:
+        logger = group.spawn("logger", [sys.executable, "-m", "can.logger", "-i", "minicity",
+                                        "-c", channel, "-f", str(log_file)])
+        # its bus is up once it says so; its log file once it is about to read: a Ctrl-C
+        # before that ends it with a traceback, not a log
+        logger.wait_output("Can Logger (Started", 60)
         deadline = time.monotonic() + 20
-        while not any(bus_dir().joinpath(channel).glob("*")) and time.monotonic() < deadline:
-            time.sleep(0.05)
+        while not log_file.exists() and time.monotonic() < deadline:
+            time.sleep(0.02)
+        time.sleep(0.2)
         sender = subprocess.run([sys.executable, "-c", SENDER, channel, "20"], timeout=30,
                                 capture_output=True)
-        assert sender.returncode == 0
-    finally:
-        logger.send_signal(signal.SIGINT)
-        logger.wait(20)
+        assert sender.returncode == 0, sender.stderr
+        logger.popen.send_signal(signal.SIGINT)
+        assert group.wait(logger, 20) == 0, logger.stderr_tail()
     text = log_file.read_text()
     assert text.count("00000117") == 20, text[:500]
 

@@ -176,7 +176,7 @@ def test_a_host_whose_clock_is_80_ms_off_stops_the_run(tmp_path):
 def test_across_site_routers_each_role_may_publish_only_its_own(tmp_path):
     """Agent 7's subscriber on the main host; publishers on the cars host, each a client of
     the cars host's router: what a role may not publish stops at its own host's router, what
-    it may crosses to the core and on to the subscriber."""
+    it may crosses to the core and on to the subscriber — every link mutual TLS."""
     plan = msgspec.convert({"scenario": "roundabout", "hosts": [
         {"name": "main", "address": "10.79.0.1",
          "runs": ["runner", "mainframe:main", "mocap", "recorder", "agent"]},
@@ -185,8 +185,8 @@ def test_across_site_routers_each_role_may_publish_only_its_own(tmp_path):
     scenario = load_scenario(plan.scenario)
     with NetnsLab({h.name: h.address for h in plan.hosts}) as lab, \
             ProcessGroup(tmp_path / "logs") as group:
-        sites = plan_sites(plan, {h.name: lab.launch(h.name) for h in plan.hosts})
-        files = write_lab(scenario, tmp_path / "sec", sites[0].endpoint, "acl", sites)
+        sites = plan_sites(plan, {h.name: lab.launch(h.name) for h in plan.hosts}, tls=True)
+        files = write_lab(scenario, tmp_path / "sec", sites[0].endpoint, "acl", sites, tls=True)
 
         def node(host: str, name: str, *args: str) -> Child:
             return group.spawn(name, [*lab.launch(host), sys.executable, ACL_NODE, *args])

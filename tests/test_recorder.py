@@ -198,8 +198,8 @@ def test_a_full_disk_ends_the_recording_in_one_line_and_the_file_stays_readable(
               f'echo "rc=$?"\n'
               f'{py} -c "import sys; from minicity import runlog; '
               f'print(\'read\', sum(1 for _ in runlog.messages(sys.argv[1])))" {disk}/run.mcap\n')
-    rec = link_env.group.spawn("recorder", ["unshare", "-Urm", "sh", "-c", script],
-                               expected_exit=True)
+    rec = link_env.group.spawn("recorder", ["unshare", "-Urmp", "--kill-child", "sh", "-c",
+                                            script], expected_exit=True)
     with Link(link_env.config, "test", "wait-rec", follow_faults=False) as link:
         assert wait_until(lambda: ("recorder", "rec") in link.alive(), 15), rec.stderr_tail()
     publish(link_env, "big", 8000, rate=4000)

@@ -95,7 +95,41 @@ def test_secrets_are_private_and_every_process_has_a_config(lab):
     assert {"credentials.txt", "router-main.yaml", "mainframe-main.yaml", "agent-3.yaml",
             "agent-7.yaml", "emulator-7.yaml", "station-st7.yaml", "mocap-mocap.yaml",
             "recorder-rec.yaml", "runner-main.yaml", "tool-ops.yaml"} <= names
-    for p in sec.iterdir():
-        assert p.stat().st_mode & 0o077 == 0, p
+    for p in [*sec.iterdir(), *(sec / "tls").iterdir()]:
+        assert p.stat().st_mode & 0o077 == 0 or p.suffix == ".pem", p  # certificates are public
     users = [line.split(":")[0] for line in (sec / "credentials.txt").read_text().splitlines()]
-    assert len(users) == len(set(users)) == len(names) - 1
+    assert len(users) == len(set(users)) == len(names) - 2  # not credentials.txt, not tls/
+
+
+def test_every_link_is_mutual_tls_with_the_labs_ca(lab):
+    sec, _, _ = lab
+    router = yaml.safe_load((sec / "router-main.yaml").read_text())
+    tls = {k.rsplit("/", 1)[1]: v for k, v in router["zenoh"].items() if "/tls/" in k}
+    assert router["listen"][0].startswith("tls/") and tls["enable_mtls"] is True
+    assert {"root_ca_certificate", "listen_certificate", "listen_private_key"} <= tls.keys()
+    for p in sec.glob("*.yaml"):
+        cfg = yaml.safe_load(p.read_text())
+        assert all(e.startswith("tls/") for e in cfg["connect"] + cfg["listen"]), p
+        assert cfg["zenoh"]["transport/link/tls/root_ca_certificate"] == tls[
+            "root_ca_certificate"], p
+
+
+@pytest.mark.parametrize("who", ["no certificate", "another lab's certificate"])
+def test_a_process_without_the_labs_certificate_is_refused(lab, who):
+    from lab.tls import LabCa
+
+    sec, group, _ = lab
+    cfg = yaml.safe_load((sec / "station-st7.yaml").read_text())
+    tls = "transport/link/tls/"
+    if who == "no certificate":
+        del cfg["zenoh"][tls + "connect_certificate"], cfg["zenoh"][tls + "connect_private_key"]
+    else:  # a CA of its own: right password, wrong trust
+        stranger = LabCa(sec.parent / "stranger").issue("main", ["127.0.0.1"])
+        cfg["zenoh"][tls + "connect_certificate"] = str(stranger.cert)
+        cfg["zenoh"][tls + "connect_private_key"] = str(stranger.key)
+    bad = sec.parent / "bad.yaml"
+    bad.write_text(yaml.safe_dump(cfg))
+    pub = group.spawn("intruder", [sys.executable, NODE, "pub", str(bad), "station", "st7",
+                                   "manual7"])
+    assert group.wait(pub, 30) == 3
+    assert "refused" in pub.stderr_tail()
