@@ -77,16 +77,21 @@ def test_the_router_admits_each_role_only_its_own_publications(lab):
     assert router.returncode() is None
 
 
-def test_a_wrong_password_is_refused(lab):
-    sec, group, _ = lab
-    cfg = yaml.safe_load((sec / "station-st7.yaml").read_text())
-    cfg["zenoh"]["transport/auth/usrpwd/password"] = "not-the-password"
+def assert_refused(group: ProcessGroup, sec: Path, cfg: dict) -> None:
+    """A station publishing with link config `cfg` is refused at connection."""
     bad = sec.parent / "bad.yaml"
     bad.write_text(yaml.safe_dump(cfg))
     pub = group.spawn("intruder", [sys.executable, NODE, "pub", str(bad), "station", "st7",
                                    "manual7"])
     assert group.wait(pub, 30) == 3
     assert "refused" in pub.stderr_tail()
+
+
+def test_a_wrong_password_is_refused(lab):
+    sec, group, _ = lab
+    cfg = yaml.safe_load((sec / "station-st7.yaml").read_text())
+    cfg["zenoh"]["transport/auth/usrpwd/password"] = "not-the-password"
+    assert_refused(group, sec, cfg)
 
 
 def test_secrets_are_private_and_every_process_has_a_config(lab):
@@ -127,9 +132,4 @@ def test_a_process_without_the_labs_certificate_is_refused(lab, who):
         stranger = LabCa(sec.parent / "stranger").issue("main", ["127.0.0.1"])
         cfg["zenoh"][tls + "connect_certificate"] = str(stranger.cert)
         cfg["zenoh"][tls + "connect_private_key"] = str(stranger.key)
-    bad = sec.parent / "bad.yaml"
-    bad.write_text(yaml.safe_dump(cfg))
-    pub = group.spawn("intruder", [sys.executable, NODE, "pub", str(bad), "station", "st7",
-                                   "manual7"])
-    assert group.wait(pub, 30) == 3
-    assert "refused" in pub.stderr_tail()
+    assert_refused(group, sec, cfg)
