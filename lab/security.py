@@ -6,7 +6,9 @@ its emulator and aerial agent):
 - `DIR/credentials.txt` — the router's user:password dictionary (mode 0600);
 - `DIR/router.yaml` — the router's link config: the dictionary and the ACL (schemas/access.py);
 - `DIR/<kind>-<id>.yaml` — each process's link config: a client of the router at the endpoint,
-  with its own user and password. Start a process with `--link-config DIR/<kind>-<id>.yaml`.
+  with its own user and password. Start a process with `--link-config DIR/<kind>-<id>.yaml`;
+- `DIR/tls/` — the lab CA and a certificate per host (lab/tls.py): every endpoint `tls/`,
+  every link mutual TLS (`--no-tls`: plain TCP).
 A process with a wrong password is refused at connection; a publication its role does not
 allow is dropped at the router and never reaches a subscriber.
 """
