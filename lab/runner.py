@@ -175,7 +175,8 @@ _TERMINATED = threading.Event()
 
 
 def _raise_on_sigterm() -> None:
-    """SIGTERM as Ctrl-C, and Ctrl-C remembered. An exception raised where Python ignores
+    """SIGTERM as Ctrl-C, and Ctrl-C heard even when the runner was started with it ignored (a
+    background job of a shell without job control). An exception raised where Python ignores
     exceptions (a fork handler while a child is spawned, a finalizer) is lost, so the waiting
     loops also check the flag."""
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import signal
 import socket
 import subprocess
 import time
@@ -20,6 +21,12 @@ from lab.localnet import LocalNet
 settings.register_profile("ci", derandomize=True, database=None, print_blob=True)
 settings.register_profile("explore", derandomize=False, print_blob=True)
 settings.load_profile(HYPOTHESIS_PROFILE)
+
+# A shell without job control starts its background jobs with Ctrl-C ignored (`make test &`,
+# `nohup`), and every child inherits that: the tests that interrupt a process (can.logger,
+# the runner) would wait for an interrupt nobody hears. Tests run with Ctrl-C as a user's is.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 @pytest.fixture
