@@ -134,13 +134,19 @@ def test_must_brake_when_the_gap_is_less_than_the_stopping_distance():
     assert not aeb.must_brake(v, p.margin + 0.001, v_other=v)  # as fast as we are: no closing
 
 
-def test_the_agent_brakes_for_a_stopped_car_ahead_whatever_its_reference_says():
+def _driving_agent() -> AgentCore:
+    """Car 7's agent on P1 at 0.4 m/s, with a fresh pose, status and speed reference."""
     core = AgentCore(ROAD, "7")
     p = ROAD.paths["P1"].pose(1.0)
     qz, qw = math.sin(p.heading / 2), math.cos(p.heading / 2)
     core.on_status(core.params.car.erpm(0.4), T0)
     core.on_pose(MocapPose(H, "car7", 1, T0, p.x, p.y, 0.0, 0.0, 0.0, qz, qw))
     core.on_reference(SpeedRef(H, T0 - NS, T0 + NS, "P1", 0.4))
+    return core
+
+
+def test_the_agent_brakes_for_a_stopped_car_ahead_whatever_its_reference_says():
+    core = _driving_agent()
     assert core.step(T0).kind == "rpm" and core.mode == "auto"  # a free road: it drives
     core.on_scene(MocapScene(H, [_body("car3", 1.25, v=0.0)]))  # stopped 0.15 m ahead
     cmd = core.step(T0 + 10_000_000)
@@ -151,12 +157,7 @@ def test_the_agent_brakes_for_a_stopped_car_ahead_whatever_its_reference_says():
 
 def test_the_agent_stops_hard_once_the_mainframe_it_saw_is_gone():
     """Its plans are void for every car at once: e-stop braking, not a gentle stop."""
-    core = AgentCore(ROAD, "7")
-    p = ROAD.paths["P1"].pose(1.0)
-    qz, qw = math.sin(p.heading / 2), math.cos(p.heading / 2)
-    core.on_status(core.params.car.erpm(0.4), T0)
-    core.on_pose(MocapPose(H, "car7", 1, T0, p.x, p.y, 0.0, 0.0, 0.0, qz, qw))
-    core.on_reference(SpeedRef(H, T0 - NS, T0 + NS, "P1", 0.4))
+    core = _driving_agent()
     core.on_mainframe(False)  # never seen: nothing to lose yet
     assert core.step(T0).kind == "rpm"
     core.on_mainframe(True)
