@@ -42,6 +42,11 @@ def zenoh_config(cfg: LinkConfig) -> zenoh.Config:
         # at every hop. A frame's 60 poses through the router: p99 3.2–3.5 ms with the hold,
         # 1.9–2.1 ms without (60-pose bursts to a client of the router, nothing else running).
         "transport/link/tx/queue/batching/time_limit": 0,
+        # Without the hold a batch carries a message or two, and the data queue holds 2
+        # batches: a receiver off its CPU for a moment (a recorder among 25 processes on two
+        # cores) had real-time messages dropped on its link. Batches are allocated lazily: a
+        # longer queue costs memory only while it is used.
+        "transport/link/tx/queue/size/data": 16,
     }
     settings.update(cfg.zenoh)
     for path, value in settings.items():
