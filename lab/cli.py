@@ -31,6 +31,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "mainframe": ("mainframe.mainframe_cli", "the mainframe: CAV threads, coordinators, safety"),
     "run": ("lab.runner", "run a scenario end to end (hil: every part a process; sim)"),
     "campaign": ("lab.campaign", "a fault campaign: a scenario over a delay × loss grid"),
+    "compare": ("lab.compare", "two runs of a scenario side by side: ego cars along their path"),
+    "soak": ("lab.soak.cli", "a soak: cars lapping for minutes or hours under changing faults"),
     "secure": ("lab.security", "credentials and access control for a lab's processes"),
     "deploy": ("lab.deploy", "a run over several hosts: their commands, or run in netns"),
     "plan": ("mainframe.plan_cli", "plan minimal exit times for requests in a JSONL file"),

@@ -20,7 +20,7 @@ import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import msgspec
 
@@ -49,6 +49,20 @@ from vehicle_agent.bus import open_car_bus
 
 log = logging.getLogger("minicity.run")
 NS = 1_000_000_000
+SPLIT_S = 600.0  # [s] a run's log starts a new part this often (runlog reads them as one)
+
+
+class Watcher(Protocol):
+    """What a hil run steps beside its process faults (a soak's changing fault rules, its
+    memory samples): `begin` once the run's epoch is set, `step` every progress tick, `end`
+    when the run is over (its processes still there)."""
+
+    def begin(self, link: Link, epoch_ns: int, schedule: ProcessFaultSchedule,
+              net: LocalNet) -> None: ...
+
+    def step(self, now_ns: int) -> None: ...
+
+    def end(self) -> None: ...
 
 
 class RunFailedError(MinicityError):
@@ -94,7 +108,7 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--runs", "", f"must be ≥ 1, got {runs}")
     seeds = [args.seed + k for k in range(runs)]
     out = Path(args.out)
-    _raise_on_sigterm()
+    raise_on_sigterm()
     try:
         sites = _sites(args.sites) if args.sites else None
         report = experiment(scenario, seeds, out, args.mode, args.variant, args.connect,
@@ -146,11 +160,13 @@ def experiment(scenario: Scenario, seeds: list[int], out: Path, mode: str,
                prefix: str = "minicity", plots: bool = True,
                keep_going: bool = False,
                credentials: tuple[str, dict[str, Path]] | None = None,
-               sites: list[Site] | None = None, per_process: int = 1) -> dict[str, Any]:
+               sites: list[Site] | None = None, per_process: int = 1,
+               watchers: tuple[Watcher, ...] = ()) -> dict[str, Any]:
     """Run `scenario` once per seed into `out` (run.mcap, results.json, plots) and return the
-    report. A run stopped by the safety monitor raises RunFailedError, unless `keep_going`:
-    then it is scored from its log like any other and named in the report's `stopped` list
-    (a fault campaign wants to know what a stopped run did, and to go on with the next)."""
+    report (hil: `watchers` stepped with every run). A run stopped by the safety monitor
+    raises RunFailedError, unless `keep_going`: then it is scored from its log like any other
+    and named in the report's `stopped` list (a fault campaign wants to know what a stopped
+    run did, and to go on with the next)."""
     out.mkdir(parents=True, exist_ok=True)
     mcap = out / "run.mcap"
     runlog.remove(mcap)  # an earlier experiment's log: a recorder would continue it
@@ -159,7 +175,8 @@ def experiment(scenario: Scenario, seeds: list[int], out: Path, mode: str,
         windows = [s.window for s in run_sim(scenario, seeds, out, mcap, variant, prefix)]
     else:
         windows = _run_hil(scenario, seeds, out, mcap, variant, connect, prefix,
-                           stopped if keep_going else None, credentials, sites, per_process)
+                           stopped if keep_going else None, credentials, sites, per_process,
+                           watchers)
     results = [compute(scenario, read_log(mcap, prefix, a, b), mode, seed)
                for seed, (a, b) in zip(seeds, windows, strict=True)]
     report = _aggregate(results)
@@ -174,7 +191,7 @@ def experiment(scenario: Scenario, seeds: list[int], out: Path, mode: str,
 _TERMINATED = threading.Event()
 
 
-def _raise_on_sigterm() -> None:
+def raise_on_sigterm() -> None:
     """SIGTERM as Ctrl-C, and Ctrl-C heard even when the runner was started with it ignored (a
     background job of a shell without job control). An exception raised where Python ignores
     exceptions (a fork handler while a child is spawned, a finalizer) is lost, so the waiting
@@ -216,7 +233,8 @@ def _run_hil(scenario: Scenario, seeds: list[int], out: Path, mcap: Path,
              stopped: list[str] | None = None,
              credentials: tuple[str, dict[str, Path]] | None = None,
              sites: list[Site] | None = None,
-             per_process: int = 1) -> list[tuple[int, int]]:
+             per_process: int = 1,
+             watchers: tuple[Watcher, ...] = ()) -> list[tuple[int, int]]:
     """Every run in turn; a run the safety monitor stops raises, or with `stopped` given is
     noted there (its reason) and the next run goes on."""
     for v in scenario.spec.vehicles:  # a physical car's bus must be there: fail fast
@@ -240,7 +258,7 @@ def _run_hil(scenario: Scenario, seeds: list[int], out: Path, mcap: Path,
                 t_from = time.time_ns()
                 try:
                     windows.append(_hil_run(net, link, scenario, k + 1, seed, logs, variant,
-                                            len(seeds), per_process, recorder))
+                                            len(seeds), per_process, recorder, watchers))
                 except RunFailedError as exc:
                     if stopped is None or not exc.safety_stop:
                         raise
@@ -255,7 +273,7 @@ def _run_hil(scenario: Scenario, seeds: list[int], out: Path, mcap: Path,
 
 def _hil_run(net: LocalNet, link: Link, scenario: Scenario, k: int, seed: int, logs: Path,
              variant: str | None, total: int, per_process: int,
-             recorder: Child) -> tuple[int, int]:
+             recorder: Child, watchers: tuple[Watcher, ...] = ()) -> tuple[int, int]:
     world = World(scenario, 0)  # where each car waits (the mainframe computes the same)
     mocap_cfg = logs / f"mocap-run{k}.json"
     mocap_cfg.write_text(json.dumps(mocap_config(scenario, seed)))
@@ -284,13 +302,17 @@ def _hil_run(net: LocalNet, link: Link, scenario: Scenario, k: int, seed: int, l
             scenario.process_faults, epoch, group, [recorder, *children],
             lambda what: control.put(RunControl(control.header(), "fault", k, seed, epoch,
                                                 reason=what)))
+        for w in watchers:
+            w.begin(link, epoch, schedule, net)
         try:
-            _progress(scenario, epoch, status, children, k, total, schedule)
+            _progress(scenario, epoch, status, children, k, total, schedule, watchers)
         except RunFailedError:
             estop.put(EStop(estop.header(), True, "runner: run failed"))
             raise
         finally:
             schedule.resume_all()
+            for w in watchers:
+                w.end()
             control.put(RunControl(control.header(), "stop", k, seed, epoch))
     return t_from, time.time_ns()
 
@@ -313,8 +335,12 @@ class Proc:
 
 
 def recorder_process(mcap: Path) -> Proc:
-    """The recorder, started once for every run of an experiment."""
-    return Proc("recorder", "recorder", "rec", ("record", str(mcap), "--id", "rec"))
+    """The recorder, started once for every run of an experiment. A long run's log is split
+    every `SPLIT_S`: the MCAP writer keeps an index entry per chunk (one every 0.5 s) for the
+    file's summary, so its memory grows with the part (docs/reliability.md, the soak), and a
+    part's end lets it go."""
+    return Proc("recorder", "recorder", "rec", ("record", str(mcap), "--id", "rec",
+                                                "--split-duration", f"{SPLIT_S:g}"))
 
 
 def run_processes(scenario: Scenario, world: World, seed: int, mocap_cfg: Path, logs: Path,
@@ -426,7 +452,7 @@ def _recorder_lost(schedule: ProcessFaultSchedule) -> bool:
 
 def _progress(scenario: Scenario, epoch: int, status: list[MainframeStatus],
               children: list[Child], k: int, total: int,
-              schedule: ProcessFaultSchedule) -> None:
+              schedule: ProcessFaultSchedule, watchers: tuple[Watcher, ...] = ()) -> None:
     """Until every CAV is done (or the duration is up, or the mainframe was killed): a
     progress line from the mainframe; the scenario's process faults on their schedule."""
     deadline = epoch + int(scenario.spec.duration_s * NS)
@@ -437,6 +463,8 @@ def _progress(scenario: Scenario, epoch: int, status: list[MainframeStatus],
     lost_recorder = False
     while time.time_ns() < min(deadline, schedule.end_ns or deadline):
         schedule.step(time.time_ns())
+        for w in watchers:
+            w.step(time.time_ns())
         _check_children(children, schedule)
         if not lost_recorder and _recorder_lost(schedule):
             why = schedule.last_words("recorder")
@@ -476,6 +504,9 @@ def _aggregate(results: list[dict[str, Any]]) -> dict[str, Any]:
     def values(key: str) -> list[float]:
         return [s[key] for s in summaries if s.get(key) is not None]
 
+    def mean(key: str) -> float | None:
+        return sum(values(key)) / len(values(key)) if values(key) else None
+
     def rms(vals: list[float]) -> float | None:
         return (sum(v * v for v in vals) / len(vals)) ** 0.5 if vals else None
 
@@ -489,6 +520,10 @@ def _aggregate(results: list[dict[str, Any]]) -> dict[str, Any]:
         "plan_us_mean": sum(values("plan_us_mean")) / len(values("plan_us_mean"))
         if values("plan_us_mean") else None,
         "plan_us_max": max(values("plan_us_max"), default=None),
+        "energy_planned": mean("energy_planned"),
+        "energy_actual": mean("energy_actual"),
+        "speed_error_max": max(values("speed_error_max"), default=None),
+        "u_abs_max": max(values("u_abs_max"), default=None),
         "messages_recorded": sum(values("messages_recorded")),
         "duration_s": sum(values("duration_s")),
         "completed": sum(values("completed")),
@@ -529,13 +564,20 @@ def table(report: dict[str, Any]) -> str:
 
     head = (f"{report['scenario']} ({report['mode']}, {report['controller']})\n"
             f"{'run':>4} {'seed':>5} {'vmin m/s':>9} {'vavg m/s':>9} {'exit RMSE %':>12} "
-            f"{'stops':>6} {'collisions':>11} {'min gap m':>10} {'plan µs mean/max':>17}")
+            f"{'stops':>6} {'collisions':>11} {'min gap m':>10} {'plan µs mean/max':>17} "
+            f"{'J mm²/s³ plan/act':>18}")
     rows = []
     for i, r in enumerate(runs, 1):
         s = r["summary"]
         rows.append(f"{i:>4} {r['seed']:>5} {f(s['vmin'], '.3f'):>9} {f(s['vavg'], '.3f'):>9} "
                     f"{f(s['exit_time_rmse_pct'], '.2f'):>12} {s['stops']:>6} "
                     f"{s['collisions']:>11} {f(s['min_gap_m'], '.3f'):>10} "
-                    f"{f(s['plan_us_mean'], '.0f'):>8}/{f(s['plan_us_max'], '.0f'):<8}")
+                    f"{f(s['plan_us_mean'], '.0f'):>8}/{f(s['plan_us_max'], '.0f'):<8} "
+                    f"{f(_mm(s.get('energy_planned')), '.2f'):>9}/"
+                    f"{f(_mm(s.get('energy_actual')), '.2f'):<8}")
     return "\n".join([head, *rows])
 
+
+def _mm(j: float | None) -> float | None:
+    """J = ½∫u² dt in mm²/s³ (a pass's is a few thousandths of a m²/s³)."""
+    return None if j is None else j * 1e6

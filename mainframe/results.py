@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from mainframe import energy
 from mainframe.feasibility import feasible_set
 from mainframe.scenario import Scenario
 from minicity import runlog
@@ -34,7 +35,7 @@ from schemas.keys import (
     ZONE_EVENT,
     Keys,
 )
-from schemas.mainframe import MainframeStatus, RunControl, ZoneEvent
+from schemas.mainframe import MainframeStatus, PlanAnswerMsg, RunControl, ZoneEvent
 from schemas.vehicle import MocapPose, TruthPose
 from vehicle_agent.bodies import FRONT_OFFSET, body_gap, corners
 from vehicle_agent.car import LAB_CAR
@@ -96,8 +97,8 @@ def read_log(path: str | Path, prefix: str, t_from: int = 0, t_to: int = 1 << 62
                 run = codec.decode(message.data, RunControl)
                 if run.command == "start":
                     log.epoch_ns = run.epoch_ns
-                elif run.command == "fault":
-                    log.faults.append((run.header.stamp_ns, run.reason))
+                elif run.command == "fault" and not run.reason.startswith("link "):
+                    log.faults.append((run.header.stamp_ns, run.reason))  # a process's
         except ValueError:
             continue  # the log keeps garbage too; results ignore it
     log.truth = {b: sorted(s) for b, s in truth.items()}
@@ -181,6 +182,24 @@ def _crossing(samples: list[Sample], path: Any, target: float, t_from: int) -> i
     return None
 
 
+def _energy(p: dict[str, Any], samples: list[Sample], t_in: int, t_out: int,
+            ans: PlanAnswerMsg | None) -> None:
+    """A pass's energy achieved (and planned) and, with a plan, its largest speed error and
+    the speed the car really entered with (mainframe/energy.py)."""
+    lo = bisect_left(samples, (t_in - 2 * NS,))
+    hi = bisect_left(samples, (t_out + 2 * NS,))
+    speeds = [(t, v) for t, *_, v in samples[lo:hi]]
+    got = energy.achieved(speeds, t_in, t_out)
+    p["energy_actual"], p["u_abs_max"] = got if got else (None, None)
+    if ans is None:
+        return
+    p["energy_planned"] = energy.planned(ans.a, ans.b, p["planned_T_s"])
+    p["speed_error_max"] = energy.speed_error_max(speeds, ans.t0_ns, ans.a, ans.b, ans.c,
+                                                  t_in, t_out)
+    at_entry = [v for t, v in energy.smoothed(speeds) if t >= t_in]
+    p["entry_v_achieved"] = at_entry[0] if at_entry else None
+
+
 def _stops(samples: list[Sample], t_from: int, t_to: int) -> int:
     stops, moving = 0, False
     for t, *_, v in samples:
@@ -220,6 +239,7 @@ def compute(scenario: Scenario, log: RunLog, mode: str, seed: int) -> dict[str, 
                 speeds = [v for t, *_, v in samples if t_out and t_in <= t <= t_out]
                 zone_speeds.extend(speeds)
                 p = {"zone": e.zone, "entry_s": (t_in - log.epoch_ns) / NS}
+                ans = None
                 if plan is not None and plan.plan is not None and plan.zone == e.zone:
                     ans = plan.plan
                     p["planned_exit_s"] = (ans.tf_ns - log.epoch_ns) / NS
@@ -237,6 +257,7 @@ def compute(scenario: Scenario, log: RunLog, mode: str, seed: int) -> dict[str, 
                         err = (p["actual_exit_s"] - p["planned_exit_s"]) / p["planned_T_s"]
                         p["exit_error_pct"] = 100.0 * err
                         errors_pct.append(100.0 * err)
+                    _energy(p, samples, t_in, t_out, ans if "planned_T_s" in p else None)
                 if speeds:
                     p["vmin"], p["vavg"] = min(speeds), statistics.fmean(speeds)
                 passes.append(p)
@@ -274,6 +295,7 @@ def compute(scenario: Scenario, log: RunLog, mode: str, seed: int) -> dict[str, 
             "min_gap_m": None if min_gap == math.inf else min_gap,
             "plan_us_mean": statistics.fmean(plan_us) if plan_us else None,
             "plan_us_max": max(plan_us) if plan_us else None,
+            **_pass_means(rows),
             "messages_recorded": log.messages,
             "duration_s": ((max(done_all) if done_all else log.last_ns) - log.first_ns) / NS,
             "completed": len({e.vehicle for e in log.events if e.kind == "done"}),
@@ -288,16 +310,31 @@ def compute(scenario: Scenario, log: RunLog, mode: str, seed: int) -> dict[str, 
     return out
 
 
+def _pass_means(rows: list[dict[str, Any]]) -> dict[str, float | None]:
+    """Over every pass of the run: mean energy planned and achieved, largest speed error and
+    largest |u| achieved."""
+    def values(key: str) -> list[float]:
+        return [p[key] for r in rows for p in r["passes"] if p.get(key) is not None]
+
+    planned, actual, errors, u = (values(k) for k in ("energy_planned", "energy_actual",
+                                                      "speed_error_max", "u_abs_max"))
+    return {"energy_planned": statistics.fmean(planned) if planned else None,
+            "energy_actual": statistics.fmean(actual) if actual else None,
+            "speed_error_max": max(errors) if errors else None,
+            "u_abs_max": max(u) if u else None}
+
+
 def process_faults(log: RunLog) -> list[dict[str, Any]]:
     """Per injected fault: when (s from the epoch), how long until the mainframe marked the
-    car failed (agent faults) and until every car had stopped (None: some never did)."""
+    car failed (agent faults) and until its car (an agent's, an emulator's) or every car had
+    stopped (None: some never did)."""
     out = []
     for t, what in log.faults:
         action, _, process = what.partition(" ")
-        car = process.removeprefix("agent")
+        car = process.removeprefix("agent").removeprefix("emulator")
         failed = next((e.t_ns for e in log.events if e.kind == "failed" and e.vehicle == car
                        and e.t_ns >= t), None) if process.startswith("agent") else None
-        bodies = [f"car{car}"] if process.startswith("agent") else [
+        bodies = [f"car{car}"] if car != process else [
             b for b in log.truth if b.startswith("car")]
         out.append({"fault": what, "at_s": (t - log.epoch_ns) / NS,
                     "detected_s": None if failed is None else (failed - t) / NS,

@@ -87,7 +87,7 @@ def _stream(f: BinaryIO) -> Iterator[Entry | Metadata]:
         return  # where its writer stopped
 
 
-def _part(path: Path) -> Iterator[Entry]:
+def part_messages(path: Path) -> Iterator[Entry]:
     """One part's messages in log-time order."""
     with open(path, "rb") as f:
         if finished(path):
@@ -100,7 +100,8 @@ def _part(path: Path) -> Iterator[Entry]:
 
 def messages(path: str | Path) -> Iterator[Entry]:
     """Every message of the log, all parts, in log-time order."""
-    yield from heapq.merge(*(_part(p) for p in parts(path)), key=lambda e: e[2].log_time)
+    yield from heapq.merge(*(part_messages(p) for p in parts(path)),
+                           key=lambda e: e[2].log_time)
 
 
 def metadata(path: str | Path, name: str) -> dict[str, str] | None:

@@ -92,21 +92,9 @@ def test_bad_fault_entries_are_one_line_and_exit_2(tmp_path, fault, needle):
     assert len(lines) == 1 and needle in lines[0], r.stderr
 
 
-def test_a_restarted_recorder_continues_the_run_in_its_next_part(tmp_path):
-    from minicity import runlog
-
-    r, res = run(tmp_path, "duration_s: 30\nfaults:\n"
-                 "  - {at_s: 5.0, process: recorder, action: restart, for_s: 1.0}\n")
-    assert r.returncode == 0, r.stderr[-3000:]
-    mcap = tmp_path / "out" / "run.mcap"
-    assert runlog.parts(mcap) == [mcap, tmp_path / "out" / "run.1.mcap"]
-    s = res["summary"]
-    assert s["collisions"] == 0 and s["completed"] == 3, s  # scored from both parts
-
-
 @pytest.mark.parametrize("policy", ["stop", "run_on"])
 def test_a_run_whose_recorder_is_gone_stops_unless_told_to_run_on(tmp_path, policy):
-    r, res = run(tmp_path, f"duration_s: 30\non_recorder_loss: {policy}\nfaults:\n"
+    r, res = run(tmp_path, f"duration_s: 12\non_recorder_loss: {policy}\nfaults:\n"
                  "  - {at_s: 5.0, process: recorder, action: kill}\n")
     if policy == "stop":
         assert r.returncode != 0

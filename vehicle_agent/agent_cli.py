@@ -85,7 +85,9 @@ class AgentShell:
         self.bad_frames = 0
         self.steps = 0
         self.on_time = 0
-        self.e2e_ms: deque[float] = deque(maxlen=200_000)
+        # the last 5 min of pose → command latencies (50 Hz; the e2e benchmark's figures):
+        # kept without end, they were all of an agent's memory growth in a soak
+        self.e2e_ms: deque[float] = deque(maxlen=15_000)
         self._pose_consumed_ns = 0
         self._last_step_ns = 0
         self._start_ns = self.clock.now_ns()
