@@ -37,7 +37,6 @@ LINKS: dict[str, tuple[str, ...]] = {
     "mocap": ("mocap/*", "scene/*"),  # the mocap bridge → the agents and the mainframe
     "station": ("vehicle/*/manual",),  # driver stations → their cars
 }
-METRICS = ("collisions", "min_gap_m", "vavg", "stops", "exit_time_rmse_pct")
 
 
 @dataclass(frozen=True, slots=True)
@@ -199,8 +198,8 @@ def table(report: dict[str, Any]) -> str:
     head = [f"# {report['scenario']} campaign ({report['mode']}; links "
             f"{', '.join(report['links'])}; seeds {report['seeds']})", "",
             "| delay ms | loss | burst | collisions | min gap m | vmin m/s | vavg m/s | "
-            "throughput loss % | stops | completed | exit RMSE % | safety stops |",
-            "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+            "throughput loss % | stops | completed | exit RMSE % | J m²/s³ | safety stops |",
+            "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     rows = []
     for e in report["cells"]:
         s = e["summary"]
@@ -208,5 +207,6 @@ def table(report: dict[str, Any]) -> str:
                     f"{f(s['min_gap_m'], '.3f')} | {f(s['vmin'], '.3f')} | "
                     f"{f(s['vavg'], '.3f')} | {f(e['throughput_loss_pct'], '.1f')} | "
                     f"{s['stops']} | {s.get('completed', '-')} | "
-                    f"{f(s['exit_time_rmse_pct'], '.2f')} | {len(e['stopped'])} |")
+                    f"{f(s['exit_time_rmse_pct'], '.2f')} | "
+                    f"{f(s.get('energy_actual'), '.4f')} | {len(e['stopped'])} |")
     return "\n".join(head + rows)

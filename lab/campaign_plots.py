@@ -18,6 +18,7 @@ PANELS = (  # metric, title, colour map (bad is dark)
     ("vavg", "vavg [m/s]", "Greens_r"),
     ("stops", "stops", "Oranges"),
     ("exit_time_rmse_pct", "exit-time RMSE [%]", "Purples"),
+    ("energy_actual", "energy J per pass [m²/s³]", "YlOrBr"),
 )
 
 

@@ -1,5 +1,6 @@
 """The experiment runner end to end: results contract, acceptance on the paper's roundabout,
-sim against hil on one seed, the corridor against its baseline, failures handled safely."""
+sim against hil on one seed, mixed traffic over three seeds, failures handled safely (the
+corridor against its baseline, and the delivery: test_sim_vs_hil.py)."""
 
 from __future__ import annotations
 
@@ -15,11 +16,16 @@ import psutil
 import pytest
 
 from helpers import minicity
+from lab.runner import experiment
+from mainframe.scenario import load_scenario
 
 VEHICLE_KEYS = {"id", "path", "vmin", "vavg", "stops", "planned_exit_s", "actual_exit_s",
                 "plan_us"}
 SUMMARY_KEYS = {"vmin", "vavg", "exit_time_rmse_pct", "stops", "collisions", "min_gap_m",
-                "plan_us_mean", "plan_us_max", "messages_recorded", "duration_s"}
+                "plan_us_mean", "plan_us_max", "messages_recorded", "duration_s",
+                "energy_planned", "energy_actual", "speed_error_max", "u_abs_max"}
+PLANNED_PASS_KEYS = {"planned_exit_s", "actual_exit_s", "energy_planned", "energy_actual",
+                     "speed_error_max", "entry_v", "entry_v_achieved"}
 
 
 def run_scenario(out: Path, *args: str) -> dict:
@@ -34,6 +40,9 @@ def check_contract(res: dict, mode: str) -> None:
     assert SUMMARY_KEYS <= res["summary"].keys()
     for v in res["vehicles"]:
         assert VEHICLE_KEYS <= v.keys()
+        for p in v["passes"]:
+            if "planned_T_s" in p:
+                assert PLANNED_PASS_KEYS <= p.keys(), p
 
 
 def check_roundabout(res: dict) -> None:
@@ -42,6 +51,10 @@ def check_roundabout(res: dict) -> None:
     assert all(v["vmin"] >= 0.12 for v in res["vehicles"]), [v["vmin"] for v in res["vehicles"]]
     assert s["exit_time_rmse_pct"] <= 2.0 and s["vavg"] >= 0.40
     assert len(res["vehicles"]) == 9 and s["completed"] == 9
+    # the car keeps to its plan's speed, within its limits (what it spends: README, Measured)
+    assert s["speed_error_max"] <= 0.03, s["speed_error_max"]
+    assert s["u_abs_max"] <= 0.45 + 0.05  # umax + 0.05 m/s²
+    assert 0.0 < s["energy_planned"] < s["energy_actual"]
 
 
 @pytest.fixture(scope="module")
@@ -70,25 +83,6 @@ def test_hil_roundabout_agrees_with_sim_on_the_same_seed(roundabout_sim, tmp_pat
         assert h["id"] == s["id"]
         travel = s["passes"][0]["planned_T_s"]
         assert abs(h["actual_exit_s"] - s["actual_exit_s"]) <= 0.02 * travel, h["id"]
-
-
-@pytest.mark.hil
-def test_corridor_optimal_beats_its_baseline(tmp_path):
-    opt = run_scenario(tmp_path / "opt", "corridor", "--mode", "sim", "--no-plots")
-    base = run_scenario(tmp_path / "base", "corridor", "--mode", "sim", "--variant", "baseline",
-                        "--no-plots")
-    assert opt["controller"] == "optimal" and base["controller"] == "baseline"
-    assert opt["summary"]["stops"] == 0 and opt["summary"]["collisions"] == 0
-    assert base["summary"]["collisions"] == 0
-    ego = [v["id"] for v in opt["vehicles"] if v["path"] == "E"]
-
-    def ego_vavg(res: dict) -> float:
-        return sum(v["vavg"] for v in res["vehicles"] if v["id"] in ego) / len(ego)
-
-    assert ego_vavg(opt) > ego_vavg(base)
-    # the four-way stop makes every car through the intersection come to a full stop
-    crossing = [v for v in base["vehicles"] if v["path"] in ("E", "IS", "IN")]
-    assert all(v["stops"] >= 1 for v in crossing)
 
 
 @pytest.mark.hil
@@ -159,20 +153,10 @@ def test_ctrl_c_tears_everything_down(tmp_path):
     assert not [p for p in family if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
 
 
-@pytest.mark.hil
-def test_delivery_drone_meets_the_car_on_its_plan(tmp_path):
-    res = run_scenario(tmp_path, "delivery", "--no-plots", "--seed", "2")
-    d = res["delivery"]
-    assert d["success"], d
-    assert d["rendezvous_error_m"] <= 0.1 and d["wait_s"] >= 0.0 and d["flight_s"] > 0.0
-    assert res["summary"]["collisions"] == 0
-
-
-
-@pytest.mark.hil
 def test_mixed_traffic_with_a_scripted_human_over_three_seeds(tmp_path):
-    """Issue 7: 0 collisions over 3 seeds; the CAVs keep moving (vmin ≥ 0.05 m/s)."""
-    res = run_scenario(tmp_path, "mixed", "--no-plots")
+    """Issue 7: 0 collisions over 3 seeds; the CAVs keep moving (vmin ≥ 0.05 m/s). In sim:
+    the same processes' shells (one seed in hil: test_sim_vs_hil.py)."""
+    res = experiment(load_scenario("mixed"), [1, 2, 3], tmp_path, "sim", plots=False)
     assert res["seeds"] == [1, 2, 3] and len(res["runs"]) == 3
     for run in res["runs"]:
         s = run["summary"]
