@@ -1,8 +1,9 @@
 """Every shipped scenario in both modes on one seed: sim (every shell in one process on the
 virtual clock) agrees with hil (every shell its own process over Zenoh) — per vehicle, exit
 time within 2 % of its travel time, vavg within 0.02 m/s (a baseline's four-way stop: the run
-as a whole). (The roundabout's own comparison, with the paper's acceptance, is in
-test_runner.py.)"""
+as a whole); each run also meets its scenario's own acceptance (the drone meets its car, the
+corridor's optimal control beats its baseline). (The roundabout's own comparison, with the
+paper's acceptance, is in test_runner.py.)"""
 
 from __future__ import annotations
 
@@ -20,9 +21,10 @@ pytestmark = pytest.mark.hil  # real processes, Zenoh sessions or sockets
 
 SCENARIOS = [("corridor", None, 1), ("intersection", None, 1), ("merge", None, 1),
              ("delivery", None, 2), ("mixed", None, 1), ("corridor", "baseline", 1)]
+Results = dict[str, Any]
 
 
-def hil(out: Path, name: str, variant: str | None, seed: int) -> dict[str, Any]:
+def hil(out: Path, name: str, variant: str | None, seed: int) -> Results:
     args = ("--variant", variant) if variant else ()
     r = minicity("run", name, *args, "--runs", "1", "--seed", str(seed), "--no-plots",
                  "--out", str(out))
@@ -30,14 +32,36 @@ def hil(out: Path, name: str, variant: str | None, seed: int) -> dict[str, Any]:
     return json.loads((out / "results.json").read_text())
 
 
+@pytest.fixture(scope="module")
+def both(tmp_path_factory):
+    """(sim, hil) results of a scenario, each run once for the whole module."""
+    done: dict[tuple[str, str | None], tuple[Results, Results]] = {}
+
+    def get(name: str, variant: str | None) -> tuple[Results, Results]:
+        if (name, variant) not in done:
+            seed = next(s for n, v, s in SCENARIOS if (n, v) == (name, variant))
+            tmp = tmp_path_factory.mktemp(f"{name}-{variant or 'default'}")
+            sim = experiment(load_scenario(name, variant), [seed], tmp / "sim", "sim",
+                             variant=variant, plots=False)
+            done[(name, variant)] = sim, hil(tmp / "hil", name, variant, seed)
+            dirs[(name, variant)] = tmp
+        return done[(name, variant)]
+
+    dirs: dict[tuple[str, str | None], Path] = {}
+    get.dirs = dirs  # type: ignore[attr-defined]  # where each pair was written
+    return get
+
+
 @pytest.mark.parametrize(("name", "variant", "seed"), SCENARIOS,
                          ids=[f"{n}-{v or 'default'}" for n, v, _ in SCENARIOS])
-def test_sim_agrees_with_hil(tmp_path, name, variant, seed):
-    sim = experiment(load_scenario(name, variant), [seed], tmp_path / "sim", "sim",
-                     variant=variant, plots=False)
-    real = hil(tmp_path / "hil", name, variant, seed)
+def test_sim_agrees_with_hil(both, name, variant, seed):
+    sim, real = both(name, variant)
     for res in (sim, real):
         assert res["summary"]["collisions"] == 0, res["mode"]
+        if "delivery" in res:  # the drone lands on the car where its plan has it
+            d = res["delivery"]
+            assert d["success"] and d["rendezvous_error_m"] <= 0.1, (res["mode"], d)
+            assert d["wait_s"] >= 0.0 and d["flight_s"] > 0.0
     assert sim["summary"]["completed"] == real["summary"]["completed"]
     if sim["controller"] == "baseline":
         # A four-way stop lets go whoever stopped first, by the millisecond: two hil runs of
@@ -59,3 +83,34 @@ def test_sim_agrees_with_hil(tmp_path, name, variant, seed):
         assert abs(h["actual_exit_s"] - s["actual_exit_s"]) <= 0.02 * travel, (
             h["id"], h["actual_exit_s"], s["actual_exit_s"], travel)
         assert abs(h["vavg"] - s["vavg"]) <= 0.02, (h["id"], h["vavg"], s["vavg"])
+
+
+def ego_vavg(res: Results) -> float:
+    """The mean vavg of the cars on the corridor's ego path E."""
+    ego = [v["vavg"] for v in res["vehicles"] if v["path"] == "E"]
+    return sum(ego) / len(ego)
+
+
+def test_corridor_optimal_beats_its_baseline_in_both_modes(both):
+    """No stop under optimal control, and a faster ego car than at the four-way stop, where
+    every car crossing the intersection comes to a full stop."""
+    for k in range(2):
+        opt, base = both("corridor", None)[k], both("corridor", "baseline")[k]
+        assert opt["controller"] == "optimal" and base["controller"] == "baseline"
+        assert opt["summary"]["stops"] == 0 and base["summary"]["collisions"] == 0
+        assert ego_vavg(opt) > ego_vavg(base), opt["mode"]
+        crossing = [v for v in base["vehicles"] if v["path"] in ("E", "IS", "IN")]
+        assert all(v["stops"] >= 1 for v in crossing), base["mode"]
+    # `minicity compare` draws it: the ego cars along the whole corridor, both controllers
+    for mode in ("sim", "hil"):
+        out = both.dirs[("corridor", None)] / f"compare-{mode}"
+        r = minicity("compare", str(both.dirs[("corridor", None)] / mode),
+                     str(both.dirs[("corridor", "baseline")] / mode), "--out", str(out))
+        assert r.returncode == 0, r.stderr[-2000:]
+        report = json.loads((out / "compare.json").read_text())
+        assert report["path"] == "E" and report["cars"] == ["1", "2", "3"]
+        opt, base = report["by_controller"]["optimal"], report["by_controller"]["baseline"]
+        assert opt["stops"] == 0 < base["stops"]
+        assert opt["vavg_zones"] > base["vavg_zones"]
+        assert opt["energy_actual"] < base["energy_actual"]  # no stopping and starting
+        assert (out / "ego_speed.png").stat().st_size > 20_000
