@@ -47,6 +47,11 @@ def zenoh_config(cfg: LinkConfig) -> zenoh.Config:
         # cores) had real-time messages dropped on its link. Batches are allocated lazily: a
         # longer queue costs memory only while it is used.
         "transport/link/tx/queue/size/data": 16,
+        # Zenoh puts a message over 3 KB (a process's link report, a scene) in shared memory,
+        # from a 16 MiB pool each process allocates the first time, and maps the sender's pool
+        # into every receiver: a one-time 16–20 MB step in a soak's mainframe, router and every
+        # process restarted on a busy link. Our messages are small; loopback TCP carries them.
+        "transport/shared_memory/enabled": False,
     }
     settings.update(cfg.zenoh)
     for path, value in settings.items():

@@ -59,6 +59,7 @@ def plot(report: dict[str, Any], memory: dict[str, list[tuple[float, int, float]
 def _faults(ax: Any, faults: list[dict[str, Any]]) -> None:
     """Link faults as spans on their link's row, process faults as marks on theirs."""
     rows = ["v2i", "mocap", "station", "process"]
+    marks = 0
     for f in faults:
         a, b = f["at_s"] / 60.0, f["until_s"] / 60.0
         ok = f["recovered_s"] is not None
@@ -71,12 +72,13 @@ def _faults(ax: Any, faults: list[dict[str, Any]]) -> None:
             ax.plot([a], [rows.index("process")], "v" if ok else "x", ms=7,
                     color="black" if ok else "red")
             ax.annotate(f["what"].split(" for ")[0], (a, rows.index("process")),
-                        xytext=(0, -11), textcoords="offset points", fontsize=6,
-                        ha="center", va="top", rotation=20)
+                        xytext=(0, -8 - 9 * (marks % 2)), textcoords="offset points",
+                        fontsize=6, ha="center", va="top")  # every other one lower
+            marks += 1
     used = [r for r in rows if r == "process" or any(
         f["kind"] == "link" and f["what"].startswith(r + ":") for f in faults)]
     ax.set_yticks([rows.index(r) for r in used], used)
-    ax.set_ylim(len(rows) - 0.2, -0.6)
+    ax.set_ylim(len(rows) + 0.3, -0.6)
     ax.set_title("faults (link rules as spans; process faults as marks; red: not recovered)",
                  fontsize=9)
 
