@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from vehicle_agent.bodies import body_gap, corners
 
 NS = 1_000_000_000
+SAME_INSTANT_NS = 60_000_000  # two poses this close in time are compared (truth: 50 Hz)
 
 
 @dataclass(frozen=True, slots=True)
@@ -61,10 +62,11 @@ class SafetyMonitor:
         p = self.params
         items = sorted(self.bodies.items())
         for i in range(len(items)):
-            ci, (_, xi, yi, ai) = items[i]
-            for cj, (_, xj, yj, aj) in items[i + 1 :]:
-                if math.hypot(xi - xj, yi - yj) > 0.5:
-                    continue
+            ci, (ti, xi, yi, ai) = items[i]
+            for cj, (tj, xj, yj, aj) in items[i + 1 :]:
+                if math.hypot(xi - xj, yi - yj) > 0.5 or abs(ti - tj) > SAME_INSTANT_NS:
+                    continue  # far apart, or not seen at one time: where one car was and
+                    # where the other is now (a burst of poses after a hang) do not touch
                 gap = body_gap(corners(xi, yi, ai), corners(xj, yj, aj))
                 self.min_gap = min(self.min_gap, gap)
                 if gap == 0.0:

@@ -55,3 +55,14 @@ def test_a_clock_offset_must_last_a_second_and_either_sign_counts():
     reason = m.check(int(2.0 * S), [])
     assert reason is not None and "host cars: clock -70.0 ms" in reason and "50 ms" in reason
     assert m.clock_ms == {"cars": -70.0}
+
+
+def test_poses_from_different_times_are_not_compared():
+    """After a hang the poses come in a burst: one car's newest pose and the other's from a
+    second ago may overlap where the cars never did."""
+    m = SafetyMonitor()
+    m.on_pose("1", 0, 0.0, 0.0, 0.0)  # car 1 a second ago
+    m.on_pose("2", S, 0.08, 0.0, 0.0)  # car 2 now, where car 1 was
+    assert m.check(S, ["1", "2"]) is None
+    m.on_pose("1", S + 20_000_000, 0.05, 0.0, 0.0)  # car 1 now: they do touch
+    assert "collision" in (m.check(S, ["1", "2"]) or "")

@@ -135,15 +135,15 @@ def compose(name: str, args: argparse.Namespace, plan: SoakPlan, phases: LinkPha
 
 
 def _stop_times(faults: list[dict[str, Any]], measured: list[dict[str, Any]]) -> None:
-    """Each process fault's `stopped_s` from the run's results: until its car (an agent's,
-    an emulator's) or every car (the mocap bridge, the mainframe) was at rest; null where
-    none stops (the recorder)."""
+    """Each process fault's `stopped_s` from the run's results: until its car (an agent's)
+    or every car (the mocap bridge, the mainframe) was at rest; null where no car need stop
+    (the recorder; an emulator hung for a second, whose car rolls on under its timeout)."""
     for f in faults:
         if f["kind"] != "process":
             continue
         m = next((m for m in measured if abs(m["at_s"] - f["at_s"]) < 0.5), None)
-        f["stopped_s"] = None if m is None or f["what"].startswith("restart recorder") \
-            else m["stopped_s"]
+        f["stopped_s"] = None if m is None or f["what"].startswith(
+            ("restart recorder", "stop emulator")) else m["stopped_s"]
 
 
 def _noticed(f: dict[str, Any]) -> bool:

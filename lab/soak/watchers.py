@@ -74,8 +74,8 @@ class LinkPhases:
         log.info("soak: %s", what)
 
     def _count(self, i: int) -> None:
-        """Asked at the end of every phase, clean ones too: a soak's processes answer the same
-        query throughout, so what it costs them shows in their first minute's memory."""
+        """What phase `i`'s rules did, summed over every process's link report (a clean
+        phase has no rules: 0)."""
         assert self._link is not None
         names = {r.name for r in self.phases[i].rules}
         reports: list[LinkReport] = self._link.request(LINK_REPORT, LinkQuery(),
