@@ -512,13 +512,12 @@ def _aggregate(results: list[dict[str, Any]]) -> dict[str, Any]:
 
     summary = {
         "vmin": min(values("vmin"), default=None),
-        "vavg": sum(values("vavg")) / len(values("vavg")) if values("vavg") else None,
+        "vavg": mean("vavg"),
         "exit_time_rmse_pct": rms(values("exit_time_rmse_pct")),
         "stops": sum(values("stops")),
         "collisions": sum(values("collisions")),
         "min_gap_m": min(values("min_gap_m"), default=None),
-        "plan_us_mean": sum(values("plan_us_mean")) / len(values("plan_us_mean"))
-        if values("plan_us_mean") else None,
+        "plan_us_mean": mean("plan_us_mean"),
         "plan_us_max": max(values("plan_us_max"), default=None),
         "energy_planned": mean("energy_planned"),
         "energy_actual": mean("energy_actual"),
