@@ -562,6 +562,9 @@ def _combine(summaries: list[dict[str, Any]]) -> dict[str, Any]:
         "messages_recorded": sum(values("messages_recorded")),
         "duration_s": sum(values("duration_s")),
         "completed": sum(values("completed")),
+        **({k: min(values(k), default=None) for k in ("human_gap_min_m",
+            "human_following_gap_min_m")} if any("human_gap_min_m" in s for s in summaries)
+           else {}),
     }
 
 

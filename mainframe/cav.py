@@ -15,16 +15,18 @@ Modes:
   fallback no feasible plan: stop before the zone entry (short of the car ahead), then retry
            from rest
   yield    its plan was broken inside the zone — by an uncontrolled car (a human driver, a
-           failed car), by a stopped car ahead, or by falling `PLAN_DEVIATION_M` off it: IDM,
-           holding short of each conflict point an uncontrolled car with priority may reach
-           first, and itself an uncontrolled occupant of the zone until it exits
+           failed car), by a stopped car ahead, or by falling `PLAN_DEVIATION_M` off it — and
+           no plan for the rest of the pass was found: IDM, holding short of each conflict
+           point an uncontrolled car with priority may reach first, and itself an uncontrolled
+           occupant of the zone; it asks again every `replan_s` until it has a plan or exits
   parked   done with its passes: IDM to a stop at its park point
   human    not ours: a human drives it; the mainframe only tracks it
   failed   its agent is gone (liveliness): tracked as an obstacle until the agent is back,
            then handed back from where it stands (`rejoin`)
 At `plan_ahead_m` before a zone entry (front bumper) it asks for a plan with the entry time it
 will keep by holding its speed; if there is none it has room to stop before the entry. A plan
-that an update of an uncontrolled car breaks (`broken`) is asked for again before the entry.
+that an update of an uncontrolled car breaks (`broken`) is asked for again: before the entry
+from the entry, inside the zone for the rest of the pass (`_replan`, ALGORITHM.md §8).
 """
 
 from __future__ import annotations
@@ -49,6 +51,9 @@ STOP_GAP_M = 0.1  # [m] a stop point keeps this far behind the car ahead
 GUARD_DECEL = 0.4  # [m/s²] the agent's controlled stop: what a car can count on to stop
 LEADER_STOPPED = 0.05  # [m/s] a car ahead this slow counts as stopped
 REJOIN_FALLBACK_M = 1.0  # [m] a car handed back this close before a zone starts from rest
+REPLAN_ACCEL = 0.3  # [m/s²] the run-up to a plan from inside the zone, to its start speed …
+REPLAN_LEAD_S = 0.2  # [s] … at least this long: the plan reaches the agent before it starts
+REPLAN_REST_M = 0.3  # [m] closer than this to the exit a car yields out rather than re-plans
 
 
 @dataclass(frozen=True, slots=True)
@@ -151,6 +156,7 @@ class CavParams:
     speed_period_s: float = 0.05  # [s] speed set-points at 20 Hz
     step_s: float = 0.019  # [s] the mode machine at 50 Hz: every other pose at 100 Hz
     retry_s: float = 0.5  # [s] between plan attempts in fallback
+    replan_s: float = 0.25  # [s] between plan attempts from inside the zone while yielding
 
 
 @dataclass(slots=True)
@@ -191,6 +197,7 @@ class CavCore:
     failed_ns: int = 0  # when its agent was found gone
     gone_ns: int = 0  # set from another thread: when its agent's token went
     yield_since_ns: int = 0  # when it began to yield: earlier yielders have priority
+    _next_replan_ns: int = 0
     _sent_ns: int = 0
 
     @property
@@ -479,18 +486,57 @@ class CavCore:
             v0 = min(max(self.v, self.params.vmin), self.params.vmax)
             t0 = now_ns + int(d / max(self.v, 0.05) * NS)
             return self._ask(z, t0, v0, now_ns, others)
+        ref = self._replan(now_ns, others)
+        if ref is not None:
+            return ref
         self.mode = "yield"
         self.yield_since_ns = now_ns
         self._v_cmd = self.v
         self.events.append(Event("no_plan", self.id, z.zone, now_ns, self.v, None))
         return self._yield(now_ns, others, dt)
 
+    def _replan(self, now_ns: int, others: Others) -> Ref | None:
+        """Inside the zone: a plan for the rest of the pass from the state the car will have
+        after a short run-up to a speed the limits allow (ALGORITHM.md §8), and the run-up to
+        it; None (nothing asked) if the run-up would cross a conflict point unchecked or the
+        exit is near, or if the coordinator has no plan."""
+        z = self.zone
+        assert z is not None
+        p = self.params
+        self._next_replan_ns = now_ns + int(p.replan_s * NS)
+        v = max(self.v, 0.0)
+        v0 = min(v, p.vmax) if v >= p.vmin else min(1.5 * p.vmin, p.vmax)
+        span = max(REPLAN_LEAD_S, abs(v0 - v) / REPLAN_ACCEL)
+        lag = max(now_ns - self.pose_ns, 0) / NS  # the pose is this old
+        into = self.path.delta(z.entry, self.front)  # [m] past the entry
+        s0 = into + v * lag + 0.5 * (v + v0) * span
+        if into < 0.0 or s0 >= z.length - REPLAN_REST_M:
+            return None
+        if any(into < (c.s_i if c.near_i is None else min(c.near_i, c.s_i)) <= s0
+               for c in self.road.zones[z.zone].conflicts_of(self.path_id)):
+            return None
+        t0 = now_ns + int(span * NS)
+        query = PlanQuery(self.id, self.path_id, (t0 - self.epoch_ns) / NS, v0,
+                          self.params.length, s0)
+        answer, us = others.plan(z.zone, query)
+        if not answer.feasible:
+            return None
+        self.events.append(Event("plan", self.id, z.zone, now_ns, v0, answer, us))
+        self.mode = "zone"
+        self._queued = self.plan = self._plan_ref(z, answer)
+        return self._run_up(now_ns, t0, v, v0, lag)
+
     def _yield(self, now_ns: int, others: Others, dt: float) -> Ref | None:
-        """IDM to the zone exit, short of the conflict points others have first."""
+        """IDM to the zone exit, short of the conflict points others have first; a plan for
+        the rest of the pass asked for every `replan_s`."""
         z = self.zone
         assert z is not None
         if self.ahead(z.entry + z.length) <= 0.0:
             return self._exit(now_ns, others)
+        if now_ns >= self._next_replan_ns:
+            ref = self._replan(now_ns, others)
+            if ref is not None:
+                return ref
         others.occupy(z.zone, self)
         gap, v_lead = others.leader(self)
         hold = others.hold(z.zone, self)

@@ -41,6 +41,7 @@ so a Zenoh queryable can carry them as they are.
 from __future__ import annotations
 
 import itertools
+import math
 from collections.abc import Iterable
 from dataclasses import dataclass, replace
 
@@ -57,20 +58,22 @@ from mainframe.planning import (
     ReservationConstraint,
     plan,
 )
-from mainframe.safety import Safety, reservation_slack
+from mainframe.safety import Safety, rear_slack, reservation_slack
 from mainframe.trajectory import Trajectory
 from mainframe.zone import Conflict, Zone
 
 
 @dataclass(frozen=True, slots=True)
 class PlanQuery:
-    """A CAV at its zone entry asking for a plan."""
+    """A CAV asking for a plan: entering its zone at t0, or (s0 > 0) already inside it, its
+    front s0 past the entry at t0 — the rest of its pass from the state it will have then."""
 
     vehicle: str
     path: str
-    t0: float  # [s] zone entry time, from a run-local origin (see Coordinator)
-    v0: float  # [m/s] entry speed
+    t0: float  # [s] zone entry time (or the plan's start), from a run-local origin
+    v0: float  # [m/s] entry speed (or speed at t0)
     length: float = CAR_LENGTH  # [m]
+    s0: float = 0.0  # [m] front bumper from the zone entry at t0
 
 
 @dataclass(frozen=True, slots=True)
@@ -168,7 +171,7 @@ class Coordinator:
             (q.vehicle for q in self._unplanned.values()
              if q.path == query.path and q.vehicle != query.vehicle and q.t0 <= query.t0),
             None,
-        )  # fmt: skip
+        ) if not query.s0 else None  # fmt: skip — the unplanned wait before the entry: behind
         if blocker is not None:
             return self._refuse(query, f"rear:{blocker}", f"{blocker} is ahead without a plan")
         results = [(plan(request), names) for request, names in requests]
@@ -178,7 +181,12 @@ class Coordinator:
         if isinstance(result, NoPlan):
             return self._refuse(query, binding, result.reason.replace(result.binding, binding))
         traj = result.trajectory
+        closing = self._closes_on(query, traj)
+        if closing:
+            return self._refuse(query, f"front:{closing}", f"the plan would close on {closing}, "
+                                "which planned behind it")
         self._unplanned.pop(query.vehicle, None)
+        self._occupants.pop(query.vehicle, None)  # under control again
         self._held[query.vehicle] = StoredPlan(query.vehicle, query.path, query.length, traj)
         answer = PlanAnswer(
             query.vehicle, query.path, True, traj.t0, traj.tf, traj.a, traj.b, traj.c, traj.d,
@@ -188,8 +196,10 @@ class Coordinator:
         return answer
 
     def _refuse(self, query: PlanQuery, binding: str, reason: str) -> PlanAnswer:
-        """No plan: the CAV stays in the zone unplanned (and blocks its path) until it exits."""
-        self._unplanned[query.vehicle] = query
+        """No plan: a CAV before the entry stays in the zone unplanned (and blocks its path)
+        until it exits; one inside yields, an occupant (see `occupy`)."""
+        if not query.s0:
+            self._unplanned[query.vehicle] = query
         return PlanAnswer(
             query.vehicle, query.path, False, query.t0, 0.0, 0.0, 0.0, 0.0, 0.0, binding, reason
         )
@@ -225,17 +235,17 @@ class Coordinator:
         out = []
         for held in self._held.values():
             traj = held.trajectory
-            variants = self._reservations(held.vehicle, held.path, traj.t0, traj.c)
+            variants = self._reservations(held.vehicle, held.path, traj.t0, traj.c, traj.d)
             if not any(all(reservation_slack(traj, r.p_i, r.t_from, r.t_to, self.safety) >= 0.0
                            for r, _ in variant) for variant in variants):
                 out.append(held.vehicle)
         return out
 
-    def _reservations(self, vehicle: str, path: str, t0: float, v0: float, margin: float = 0.0
-                      ) -> list[list[tuple[ReservationConstraint, str]]]:
-        """The reservations a plan of `vehicle` on `path` entering at t0 with v0 must keep, one
+    def _reservations(self, vehicle: str, path: str, t0: float, v0: float, s0: float = 0.0,
+                      margin: float = 0.0) -> list[list[tuple[ReservationConstraint, str]]]:
+        """The reservations a plan of `vehicle` on `path` from s0 at t0 with v0 must keep, one
         list per combination of the ways past the merges with occupants (see module doc);
-        each latest departure `margin` [s] later."""
+        each latest departure `margin` [s] later. Points at or behind s0 are passed."""
         fixed: list[tuple[ReservationConstraint, str]] = []
         choices: list[tuple[list[tuple[ReservationConstraint, str]], ...]] = []
         S = self.zone.paths[path].length  # noqa: N806 — the paper's symbol
@@ -244,21 +254,29 @@ class Coordinator:
             if occ.vehicle == vehicle:
                 continue
             env = self.envelope
-            s_now = -max(0.0, t0 - occ.t) * v0  # where i's front is at the occupant's time
+            s_now = s0 - max(0.0, t0 - occ.t) * v0  # i's front at the occupant's time
             lane = self._lane_end(path, occ.path)
-            if lane is not None and occ.s > s_now:  # ahead in i's lane: only ever after it
-                points = [(c.s_i, c.node) for c in conflicts if c.s_i <= lane] + [(lane, "exit")]
-                fixed += self._after(occ, points, path, occ.path, t0, env, margin)
+            if lane is not None and occ.s - self._offset(path, occ.path) > s_now:
+                if lane > s0:  # ahead in i's lane: only ever after it
+                    points = [(c.s_i, c.node) for c in conflicts if c.s_i <= lane]
+                    fixed += self._after(occ, [*points, (lane, "exit")], path, occ.path, t0, env,
+                                         margin, s0)
                 continue
             for con in conflicts:
                 if con.path_j != occ.path or con.kind == "diverge":
                     continue
                 win = window(occ, con.s_j, env, self.safety)
                 rest = [(c.s_i, c.node) for c in conflicts if c.s_i > con.s_i] + [(S, "exit")]
+                shift = con.s_j - con.s_i
+                if con.s_i <= s0:  # i has passed the point: at a merge the two share a lane
+                    if con.kind == "merge" and occ.s - shift > s_now:  # and it is ahead
+                        fixed += self._after(occ, rest, path, occ.path, t0, env, margin, s0,
+                                             offset=shift)
+                    continue
                 if win is None:  # its rear is past the point: at a merge, ahead of i on the rest
                     if con.kind == "merge":
-                        fixed += self._after(occ, rest, path, occ.path, t0, env, margin,
-                                             offset=con.s_j - con.s_i)
+                        fixed += self._after(occ, rest, path, occ.path, t0, env, margin, s0,
+                                             offset=shift)
                     continue
                 win = (win[0], win[1] + margin)
                 label = f"reserved:{occ.vehicle}@{con.node}"
@@ -267,20 +285,21 @@ class Coordinator:
                     continue
                 before = [(ReservationConstraint(con.s_i, win[0], t0 + _FAR), label)]
                 after = self._after(occ, [(con.s_i, con.node), *rest], path, occ.path, t0, env,
-                                    margin, offset=con.s_j - con.s_i)
+                                    margin, s0, offset=shift)
                 choices.append((before, after))
         return [fixed + [r for part in combo for r in part]
                 for combo in itertools.product(*choices)] if choices else [fixed]
 
     def _after(self, occ: Occupant, points: list[tuple[float, str]], path: str, occ_path: str,
-               t0: float, env: Envelope, margin: float, offset: float | None = None,
-               ) -> list[tuple[ReservationConstraint, str]]:
-        """Pass-after-only reservations at i's zone-local `points` (occupant's s = s + offset)."""
+               t0: float, env: Envelope, margin: float, s0: float = 0.0,
+               offset: float | None = None) -> list[tuple[ReservationConstraint, str]]:
+        """Pass-after-only reservations at i's zone-local `points` ahead of s0 (the occupant's
+        s = s + offset)."""
         out = []
         shift = offset if offset is not None else self._offset(path, occ_path)
         for s_i, node in points:
             win = window(occ, s_i + shift, env, self.safety)
-            if win is not None and s_i > 0.0:
+            if win is not None and s_i > s0:
                 out.append((ReservationConstraint(s_i, t0 - _FAR, win[1] + margin),
                             f"reserved:{occ.vehicle}@{node}"))
         return out
@@ -309,7 +328,7 @@ class Coordinator:
         request, names = self.request(query)
         out = []
         for variant in self._reservations(query.vehicle, query.path, query.t0, query.v0,
-                                          self.margin_s):
+                                          query.s0, self.margin_s):
             labels = dict(names)
             labels.update({f"reserved:{k}": label for k, (_, label) in enumerate(variant)})
             out.append((replace(request, reserved=tuple(r for r, _ in variant)), labels))
@@ -318,17 +337,24 @@ class Coordinator:
     def request(self, query: PlanQuery) -> tuple[PlanRequest, dict[str, str]]:
         """The planning request for `query` among the held plans (occupants aside), and its
         constraint labels as vehicle@node names."""
+        return self._request(query)[0]
+
+    def _request(self, query: PlanQuery
+                 ) -> tuple[tuple[PlanRequest, dict[str, str]], list[_Follower]]:
+        """`request`, and the held plans that will be behind the CAV in its lane (from inside
+        the zone only: an entering CAV has none, FCFS), which its plan must not close on.
+
+        Lane order is by position at t0: the car ahead is the nearest held plan in front."""
         if query.path not in self.zone.paths:
             raise ValueError(f"path {query.path!r} is not in zone {self.zone.id!r}")
         if query.vehicle in self._held:
             raise ValueError(f"{query.vehicle!r} already holds a plan in zone {self.zone.id!r}")
-        on_path = self._on(query.path)
-        if on_path and on_path[-1].trajectory.t0 > query.t0:
-            raise ValueError(
-                f"{query.vehicle!r} entered at {query.t0} s, before {on_path[-1].vehicle!r} "
-                f"which is already planned on {query.path!r}: out of FCFS order"
-            )
-        ahead = on_path[-1] if on_path else None
+        t0, s0 = query.t0, query.s0
+        length_s = self.zone.paths[query.path].length
+        if not 0.0 <= s0 < length_s:
+            raise ValueError(f"s0 = {s0} m is not inside zone {self.zone.id!r} ({length_s} m)")
+        followers: list[_Follower] = []
+        ahead_s, ahead = self._nearest_ahead(query, self._on(query.path), 0.0, followers)
         rear: list[RearConstraint] = []
         lateral: list[LateralConstraint] = []
         merge: list[MergeConstraint] = []
@@ -338,47 +364,105 @@ class Coordinator:
             rear.append(RearConstraint(ahead.trajectory, ahead.length))
         for con in self.zone.conflicts_of(query.path):
             others = self._on(con.path_j)
+            shift = con.s_j - con.s_i  # s on path_j minus s on i's path at the point
             if con.kind == "cross":
                 for other in others:
+                    if con.s_i <= s0 or other.trajectory.d >= con.s_j:
+                        continue  # one of the two passed the point before this plan began
                     names[f"lateral:{len(lateral)}"] = f"lateral:{other.vehicle}@{con.node}"
                     lateral.append(LateralConstraint(other.trajectory, con.s_i, con.s_j))
             elif con.kind == "merge":
                 for other in others:
+                    d = other.trajectory.d
+                    if con.s_i <= s0 or d >= con.s_j:  # one is on the shared rest: lane order
+                        if _at(other.trajectory, t0) - shift >= s0:
+                            names[f"rear:{len(rear)}"] = f"rear:{other.vehicle}@{con.node}"
+                            rear.append(RearConstraint(other.trajectory, other.length, shift))
+                        else:
+                            followers.append(_Follower(other, -shift))
+                        continue
+                    near_j = None if con.near_j is None else max(con.near_j, d)
                     names[f"merge:{len(merge)}"] = f"merge:{other.vehicle}@{con.node}"
                     merge.append(MergeConstraint(other.trajectory, other.length, con.s_i,
-                                                 con.s_j, con.near_i, con.near_j))
-            elif others and not _joined_before(self.zone, query.path, con):
+                                                 con.s_j, con.near_i, near_j))
+            elif (others and con.s_i > s0 and not _joined_before(self.zone, query.path, con)):
                 # diverge of lanes shared from the zone entry (after a merge inside the zone,
                 # the merge constraint already orders the two and keeps them apart)
-                last = others[-1]
-                entered_after = ahead is None or last.trajectory.t0 > ahead.trajectory.t0
-                if last.trajectory.t0 > query.t0:
-                    raise ValueError(
-                        f"{query.vehicle!r} entered before {last.vehicle!r} on the lane it "
-                        f"shares with {con.path_j!r}: out of FCFS order"
-                    )
-                if entered_after:  # vacuous once `last` has passed the split
+                on_lane = [o for o in others if o.trajectory.d < con.s_j]
+                back: list[_Follower] = []
+                last_s, last = self._nearest_ahead(query, on_lane, shift, back)
+                followers += [_Follower(f.plan, f.offset, con.s_i) for f in back]
+                if last is not None and last_s < ahead_s:  # farther ones are ahead of `ahead`
                     names[f"rear:{len(rear)}"] = f"rear:{last.vehicle}@{con.node}"
-                    offset = con.s_j - con.s_i
-                    rear.append(RearConstraint(last.trajectory, last.length, offset, con.s_j))
+                    rear.append(RearConstraint(last.trajectory, last.length, shift, con.s_j))
         request = PlanRequest(
-            S=self.zone.paths[query.path].length,
+            S=length_s,
             v0=query.v0,
-            t0=query.t0,
+            t0=t0,
             limits=self.limits,
             safety=self.safety,
             rear=tuple(rear),
             lateral=tuple(lateral),
             merge=tuple(merge),
             length=query.length,
+            s0=s0,
         )
-        return request, names
+        return (request, names), followers
+
+    def _nearest_ahead(self, query: PlanQuery, plans: list[StoredPlan], shift: float,
+                       behind: list[_Follower]) -> tuple[float, StoredPlan | None]:
+        """(its s at t0 on the query's path, the plan) nearest in front of the query's start
+        among `plans` on a lane it shares (their s = its s + shift); (inf, None) if none. The
+        plans behind go to `behind` — out of FCFS order for an entering CAV."""
+        best_s, best = math.inf, None
+        for other in plans:
+            at = _at(other.trajectory, query.t0) - shift
+            if at >= query.s0:
+                if at < best_s:
+                    best_s, best = at, other
+            elif query.s0:
+                behind.append(_Follower(other, -shift))
+            else:
+                raise ValueError(
+                    f"{query.vehicle!r} entered at {query.t0} s, after {other.vehicle!r} "
+                    f"which is already planned on its lane ({other.path!r}): out of FCFS order")
+        return best_s, best
+
+    def _closes_on(self, query: PlanQuery, traj: Trajectory) -> str:
+        """The first held plan behind the new plan in its lane that the plan would close on
+        ('' if none): rear-end safety of each with the new plan as its leader."""
+        _, followers = self._request(query)
+        for f in followers:
+            end = traj.time_at(f.until) if f.until is not None else math.inf
+            if rear_slack(f.plan.trajectory, traj, query.length, self.safety, f.offset,
+                          end=end) < 0.0:
+                return f.plan.vehicle
+        return ""
 
     def _on(self, path: str) -> list[StoredPlan]:
         return [p for p in self._held.values() if p.path == path]
 
 
 _FAR = 1e6  # [s] a window edge no plan reaches: that way past the point is ruled out
+
+
+@dataclass(frozen=True, slots=True)
+class _Follower:
+    """A held plan behind a new one in its lane: `offset` maps the new plan's s onto its path;
+    they share the lane until the new plan's front reaches `until` (None: to the exit)."""
+
+    plan: StoredPlan
+    offset: float
+    until: float | None = None
+
+
+def _at(traj: Trajectory, t: float) -> float:
+    """[m] a held plan's front at t: before its start and after its end at its speed there."""
+    if t <= traj.t0:
+        return traj.d - traj.c * (traj.t0 - t)
+    if t >= traj.tf:
+        return traj.position(traj.tf) + traj.velocity(traj.tf) * (t - traj.tf)
+    return traj.position(t)
 
 
 def _joined_before(zone: Zone, path: str, diverge: Conflict) -> bool:

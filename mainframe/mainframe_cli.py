@@ -199,8 +199,14 @@ class Mainframe:
             return PlanAnswerMsg(q.vehicle, q.path, False, q.t0_ns, 0, 0, 0, 0, 0, "time",
                                  f"entry {since / NS:.0f} s from the run's start is outside "
                                  "−10 s … 24 h")
+        length_s = world.coordinators[zone].zone.paths[q.path].length
+        if q.s0 >= length_s:
+            return PlanAnswerMsg(q.vehicle, q.path, False, q.t0_ns, 0, 0, 0, 0, 0, "s0",
+                                 f"s0 = {q.s0} m is past the exit of zone {zone} "
+                                 f"({length_s:.3f} m on {q.path})")
         answer, us = world.plan(zone, PlanQuery(q.vehicle, q.path,
-                                                (q.t0_ns - world.epoch_ns) / NS, q.v0, q.length))
+                                                (q.t0_ns - world.epoch_ns) / NS, q.v0, q.length,
+                                                q.s0))
         with self.lock:
             self.plans += 1
         return answer_message(answer, world.epoch_ns, us)
@@ -210,7 +216,7 @@ class Mainframe:
         assert self.world is not None
         epoch = self.world.epoch_ns
         msg = PlanQueryMsg(query.vehicle, query.path, epoch + round(query.t0 * NS), query.v0,
-                           query.length)
+                           query.length, query.s0)
         try:
             a = self.link.request_one(PLAN, msg, timeout_s=0.5, zone=zone)
         except LinkError as exc:

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from mainframe.feasibility import FeasibleSet, Limits, feasible_set, limit_violation
 from mainframe.safety import (
@@ -158,7 +158,11 @@ class MergeConstraint:
 
 @dataclass(frozen=True, slots=True)
 class PlanRequest:
-    """Plan CAV i entering its zone at t0 with speed v0, S metres from zone exit."""
+    """Plan CAV i entering its zone at t0 with speed v0, S metres from zone exit — or, with
+    s0 > 0, i already inside it, its front at s0 at t0 (ALGORITHM.md §8): the rest of the pass,
+    S − s0, with the same cubic family and checks. Every position is zone-local from the entry,
+    so the constraints are written as for an entry; the points i has passed (p_i ≤ s0) are not
+    its constraints any more and must be left out."""
 
     S: float  # [m] path length inside the zone
     v0: float  # [m/s] entry speed
@@ -170,12 +174,15 @@ class PlanRequest:
     merge: tuple[MergeConstraint, ...] = ()
     reserved: tuple[ReservationConstraint, ...] = ()
     length: float = CAR_LENGTH  # [m] λ_i, for the vehicles that end up behind i at a merge
+    s0: float = 0.0  # [m] where i's front is at t0, from the zone entry (0: it enters at t0)
 
     def __post_init__(self) -> None:
-        if not math.isfinite(self.S + self.v0 + self.t0 + self.length):
-            raise ValueError(f"S, v0, t0, length must be finite: {self.S, self.v0, self.t0}")
+        if not math.isfinite(self.S + self.v0 + self.t0 + self.length + self.s0):
+            raise ValueError(f"S, v0, t0, length, s0 must be finite: {self.S, self.v0, self.t0}")
         if not self.S > 0.0:
             raise ValueError(f"S: path length {self.S} m is not positive")
+        if not 0.0 <= self.s0 < self.S:
+            raise ValueError(f"s0: {self.s0} m is not in [0, S = {self.S} m)")
         if self.length < 0.0:
             raise ValueError(f"length: {self.length} m is negative")
         for kind, cons in (("lateral", self.lateral), ("merge", self.merge),
@@ -183,6 +190,9 @@ class PlanRequest:
             for k, con in enumerate(cons):
                 if con.p_i > self.S:
                     raise ValueError(f"{kind}[{k}].p_i: {con.p_i} m is beyond S = {self.S} m")
+                if con.p_i <= self.s0:
+                    raise ValueError(f"{kind}[{k}].p_i: {con.p_i} m is not ahead of the start "
+                                     f"s0 = {self.s0} m")
 
 
 @dataclass(frozen=True, slots=True)
@@ -485,6 +495,26 @@ class _Reservation(_Lateral):
         return tau_b >= 0.0 and cubic(a, b, self.v0, 0.0, tau_b) >= self.p_i
 
 
+def _relative(req: PlanRequest) -> PlanRequest:
+    """`req` re-based to i's start: positions along i's path less s0, so that i's plan is the
+    usual one from 0 (§1); other vehicles' paths are untouched (a rear offset grows by s0)."""
+    s0 = req.s0
+    if s0 == 0.0:
+        return req
+    return replace(
+        req, S=req.S - s0, s0=0.0,
+        rear=tuple(replace(r, offset=r.offset + s0) for r in req.rear),
+        lateral=tuple(replace(c, p_i=c.p_i - s0) for c in req.lateral),
+        merge=tuple(replace(m, p_i=m.p_i - s0, near_i=None if m.near_i is None
+                            else max(m.near_i - s0, 0.0)) for m in req.merge),
+        reserved=tuple(replace(r, p_i=r.p_i - s0) for r in req.reserved),
+    )  # fmt: skip
+
+
+def _moved(traj: Trajectory, ds: float) -> Trajectory:
+    return Trajectory(traj.t0, traj.tf, traj.a, traj.b, traj.c, traj.d + ds)
+
+
 def _compile(req: PlanRequest) -> list[_Check]:
     """Every safety constraint of the request, compiled against i."""
     checks: list[_Check] = [_Rear(k, req, con) for k, con in enumerate(req.rear)]
@@ -503,6 +533,8 @@ def verify(req: PlanRequest, traj: Trajectory) -> str:
     planner's thresholds, deadlines or compiled coefficients: the reference the planner is
     tested against, and what judges other solvers' plans.
     """
+    if req.s0:
+        req, traj = _relative(req), _moved(traj, -req.s0)
     broken = limit_violation(traj, req.limits)
     if broken:
         return broken
@@ -625,6 +657,16 @@ def plan(req: PlanRequest) -> Plan | NoPlan:
 
     Raises ValueError for a malformed request (a conflict point outside a trajectory, …).
     """
+    if not req.s0:
+        return _plan(req)
+    found = _plan(_relative(req))
+    if isinstance(found, NoPlan):
+        return found
+    return Plan(_moved(found.trajectory, req.s0), found.binding)
+
+
+def _plan(req: PlanRequest) -> Plan | NoPlan:
+    """`plan` for a request from the zone entry (s0 = 0)."""
     fs = feasible_set(req.S, req.v0, req.limits)
     if not fs.intervals:
         return NoPlan(fs.reason, fs.binding)

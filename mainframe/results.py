@@ -25,6 +25,7 @@ from typing import Any
 
 from mainframe import energy
 from mainframe.feasibility import feasible_set
+from mainframe.human_gaps import human_gaps
 from mainframe.scenario import Scenario
 from minicity import runlog
 from minicity.geometry import quaternion_yaw
@@ -50,8 +51,9 @@ MOVING_SPEED = 0.05  # [m/s] ... once it has moved faster than this (no chatter 
 SLOT_NS = 10_000_000  # truth is compared between cars every 10 ms, interpolated to that grid
 MAX_SAMPLE_GAP_NS = 100_000_000  # no interpolation across a longer gap in a body's poses
 SPEED_HALF_NS = 100_000_000  # speed from the positions this long before and after a pose
+# the summary's figures recomputed from the emulators' truth
 TRUTH_CHECK = ("vmin", "vavg", "exit_time_rmse_pct", "speed_error_max", "stops", "collisions",
-               "min_gap_m")  # the summary's figures recomputed from the emulators' truth
+               "min_gap_m", "human_gap_min_m")
 
 
 Sample = tuple[int, float, float, float, float]  # t_ns, x, y, yaw, v
@@ -156,12 +158,18 @@ def on_grid(samples: list[Sample]) -> dict[int, tuple[float, float, float]]:
     return out
 
 
-def gaps(truth: dict[str, list[Sample]]) -> tuple[float, int]:
-    """(minimum gap between any two bodies [m], collisions: pairs starting to overlap)."""
+def grid(truth: dict[str, list[Sample]]) -> dict[int, dict[str, tuple[float, float, float]]]:
+    """Grid instant → body → (x, y, yaw): every body on one grid (`on_grid`)."""
     slots: dict[int, dict[str, tuple[float, float, float]]] = defaultdict(dict)
     for body, samples in truth.items():
         for k, pose in on_grid(samples).items():
             slots[k][body] = pose
+    return slots
+
+
+def gaps(truth: dict[str, list[Sample]]) -> tuple[float, int]:
+    """(minimum gap between any two bodies [m], collisions: pairs starting to overlap)."""
+    slots = grid(truth)
     min_gap, collisions = math.inf, 0
     touching: set[tuple[str, str]] = set()
     reach = LAB_CAR.length + LAB_CAR.width  # centres further apart cannot be closer than ...
@@ -220,6 +228,18 @@ def _energy(p: dict[str, Any], samples: list[Sample], t_in: int, t_out: int,
     p["entry_v_achieved"] = at_entry[0] if at_entry else None
 
 
+def _replans(events: list[ZoneEvent], entry: int) -> list[ZoneEvent]:
+    """The plans a car got from inside the zone after its entry at `events[entry]`, up to
+    its exit (ALGORITHM.md §8): the pass's last plan is the one it followed out."""
+    zone, out = events[entry].zone, []
+    for e in events[entry + 1:]:
+        if e.zone == zone and e.kind == "exit":
+            break
+        if e.zone == zone and e.kind == "plan" and e.plan is not None and e.plan.feasible:
+            out.append(e)
+    return out
+
+
 def _stops(samples: list[Sample], t_from: int, t_to: int) -> int:
     stops, moving = 0, False
     for t, *_, v in samples:
@@ -245,7 +265,7 @@ def compute(scenario: Scenario, log: RunLog, mode: str, seed: int) -> dict[str, 
     })
     if log.truth and log.measured:
         _, check = _score(scenario, log, log.truth)
-        summary["truth"] = {k: check[k] for k in TRUTH_CHECK}
+        summary["truth"] = {k: check[k] for k in TRUTH_CHECK if k in check}
     out: dict[str, Any] = {
         "scenario": scenario.name,
         "mode": mode,
@@ -279,11 +299,15 @@ def _score(scenario: Scenario, log: RunLog, bodies: dict[str, list[Sample]]
         path = road.paths[spec.path]
         passes = []
         zone_speeds: list[float] = []  # every pass's samples: a time-weighted mean
-        plan = None
-        for e in events:
-            if e.kind == "plan" and e.plan is not None and e.plan.feasible:
-                plan = e
+        plan, inside = None, ""  # the entry's plan; the zone the car is in
+        for k, e in enumerate(events):
+            if e.kind == "exit" and e.zone == inside:
+                inside = ""
+            elif e.kind == "plan" and e.plan is not None and e.plan.feasible:
+                if e.zone != inside:  # one from inside belongs to the pass (`_replans`)
+                    plan = e
             elif e.kind == "entry":
+                inside = e.zone
                 zp = road.zones[e.zone].paths[spec.path]
                 t_in = _crossing(samples, path, zp.entry_s, e.t_ns - 2 * NS) or e.t_ns
                 t_out = _crossing(samples, path, path.wrap(zp.entry_s + zp.length), t_in)
@@ -303,6 +327,15 @@ def _score(scenario: Scenario, log: RunLog, bodies: dict[str, list[Sample]]
                     p["feasible_T_s"] = [list(iv) for iv in fs.intervals]
                     plan_us.append(ans.compute_us)
                     plan = None
+                replans = _replans(events, k)
+                p["replans"] = len(replans)
+                if replans:  # planned from inside the zone: the car followed the last plan
+                    ans = replans[-1].plan
+                    assert ans is not None
+                    p["planned_exit_s"] = (ans.tf_ns - log.epoch_ns) / NS
+                    p["planned_T_s"] = (ans.tf_ns - ans.t0_ns) / NS
+                    p["binding"] = ans.binding
+                    plan_us += [r.plan.compute_us for r in replans if r.plan is not None]
                 if t_out is not None:
                     p["actual_exit_s"] = (t_out - log.epoch_ns) / NS
                     if "planned_exit_s" in p:
@@ -327,9 +360,17 @@ def _score(scenario: Scenario, log: RunLog, bodies: dict[str, list[Sample]]
             "plan_us": first.get("plan_us"),
             "passes": passes,
         })
-    min_gap, collisions = gaps({b: t for b, t in bodies.items() if b.startswith("car")})
+    cars = {b: t for b, t in bodies.items() if b.startswith("car")}
+    min_gap, collisions = gaps(cars)
     vmins = [r["vmin"] for r in rows if r["vmin"] is not None]
     vavgs = [r["vavg"] for r in rows if r["vavg"] is not None]
+    mixed: dict[str, float | None] = {}
+    humans = {f"car{v.id}": road.paths[v.path] for v in scenario.spec.vehicles if v.human}
+    if humans:  # how close the CAVs came to the people's cars (mainframe/human_gaps.py)
+        hg = human_gaps(grid(cars), humans, set(cars) - set(humans))
+        mixed = {"human_gap_min_m": None if hg.cav_move == math.inf else hg.cav_move,
+                 "human_following_gap_min_m": None if hg.following == math.inf
+                 else hg.following}
     return rows, {
         "vmin": min(vmins) if vmins else None,
         "vavg": statistics.fmean(vavgs) if vavgs else None,
@@ -341,6 +382,7 @@ def _score(scenario: Scenario, log: RunLog, bodies: dict[str, list[Sample]]
         "plan_us_mean": statistics.fmean(plan_us) if plan_us else None,
         "plan_us_max": max(plan_us) if plan_us else None,
         **_pass_means(rows),
+        **mixed,
     }
 
 

@@ -10,13 +10,15 @@ from schemas.header import Header, Ident, NonNeg, Real, TimeNs
 
 
 class PlanQueryMsg(msgspec.Struct):
-    """A CAV asks its zone's coordinator for a plan, entering at t0 with speed v0."""
+    """A CAV asks its zone's coordinator for a plan, entering at t0 with speed v0 — or, with
+    s0 > 0, from inside the zone: its front s0 past the entry at t0, the rest of its pass."""
 
     vehicle: Ident
     path: Ident
     t0_ns: TimeNs
     v0: NonNeg  # [m/s]
     length: NonNeg = 0.1  # [m]
+    s0: NonNeg = 0.0  # [m] front bumper from the zone entry at t0
 
 
 class PlanAnswerMsg(msgspec.Struct):

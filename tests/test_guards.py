@@ -78,10 +78,16 @@ def test_a_car_off_its_plan_leaves_it(world: World):
     on_plan = me.plan.position(t)
     _put(me, on_plan, 0.4, t / NS)
     assert not me._off_plan()
+    old = me.plan
     _put(me, on_plan - PLAN_DEVIATION_M - 0.02, 0.0, t / NS)  # it stopped: behind its plan
     assert me._off_plan()
-    me.step(t, world.others())
-    assert me.mode == "yield" and me.plan is None
+    ref = me.step(t, world.others())
+    # a plan for the rest of the pass from where it stands, after a run-up from rest
+    assert me.mode == "zone" and me.plan is not None and me.plan != old
+    assert ref is not None and ref.kind == "trajectory" and ref.c == 0.0
+    at_start = me.path.wrap(me.plan.position(me.plan.t0_ns))
+    assert me.path.wrap(ref.position(me.plan.t0_ns)) == pytest.approx(at_start)
+    assert 0.0 < me.path.delta(me.s, at_start) < 0.1
 
 
 def test_a_failed_car_is_an_obstacle_then_is_handed_back_where_it_stands(world: World):

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import random
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -127,15 +128,22 @@ def limit_breach(req: PlanRequest, tr: Trajectory, n: int = SAMPLES) -> float:
 
 
 def independently_ok(req: PlanRequest, tr: Trajectory, tol: float = TOL) -> bool:
-    ends = abs(_pos(tr, tr.tf) - req.S) <= 1e-9 and _vel(tr, tr.t0) == req.v0
+    ends = (abs(_pos(tr, tr.tf) - req.S) <= 1e-9 and _vel(tr, tr.t0) == req.v0
+            and _pos(tr, tr.t0) == req.s0)
     return ends and limit_breach(req, tr) <= tol and sampled_slack(req, tr) >= -tol
+
+
+def candidate(req: PlanRequest, tau_f: float) -> Trajectory:
+    """The energy-optimal cubic of req's family with travel time tau_f, from its start s0."""
+    tr = unconstrained(req.S - req.s0, req.v0, req.t0, tau_f)
+    return Trajectory(tr.t0, tr.tf, tr.a, tr.b, tr.c, req.s0)
 
 
 def infeasible(req: PlanRequest, tau_f: float) -> bool:
     """T = tau_f is infeasible: outside the exact set, or a violation found by either checker."""
-    if tau_f not in feasible_set(req.S, req.v0, req.limits):
+    if tau_f not in feasible_set(req.S - req.s0, req.v0, req.limits):
         return True
-    tr = unconstrained(req.S, req.v0, req.t0, tau_f)
+    tr = candidate(req, tau_f)
     return not independently_ok(req, tr, tol=0.0) or bool(verify(req, tr))
 
 
@@ -198,6 +206,18 @@ def requests(draw: st.DrawFn, max_others: int = 10) -> PlanRequest:
     )  # fmt: skip
 
 
+@st.composite
+def mid_requests(draw: st.DrawFn) -> PlanRequest:
+    """A request from inside the zone (ALGORITHM.md §8): i's front already at s0 at t0, the
+    points it has passed left out; the others' plans and positions as for an entry."""
+    req = draw(requests())
+    s0 = draw(st.floats(0.02, 0.7)) * req.S
+    rear = tuple(replace(c, traj=_retimed(c.traj, s0, -draw(st.floats(0.3, 4.0))))
+                 for c in req.rear)  # the car ahead passed i's start a while ago
+    return replace(req, s0=s0, rear=rear, lateral=tuple(c for c in req.lateral if c.p_i > s0),
+                   merge=tuple(m for m in req.merge if m.p_i > s0))
+
+
 FAST = settings(max_examples=examples(300), deadline=None,
                 suppress_health_check=[HealthCheck.too_slow])
 SLOW = settings(max_examples=examples(40), deadline=None,
@@ -209,10 +229,23 @@ SLOW = settings(max_examples=examples(40), deadline=None,
 @FAST
 @given(requests())
 def test_every_plan_satisfies_every_constraint_and_is_minimal(req: PlanRequest):
+    _holds_and_is_minimal(req)
+
+
+@FAST
+@given(mid_requests())
+def test_plans_from_inside_the_zone_satisfy_every_constraint_and_are_minimal(req: PlanRequest):
+    event("s0 past a merge's near point" if any(
+        m.near_i is not None and m.near_i < req.s0 for m in req.merge) else "s0")
+    _holds_and_is_minimal(req)
+
+
+def _holds_and_is_minimal(req: PlanRequest) -> None:
     result = plan(req)
     others = len(req.rear) + len(req.lateral) + len(req.merge)
     event(f"{type(result).__name__} {result.binding.split(':')[0]}, {others // 4 * 4}+ others")
-    if 2 * req.S / req.v0 < feasible_set(req.S, req.v0, req.limits).intervals[-1][1]:
+    dist = req.S - req.s0
+    if 2 * dist / req.v0 < feasible_set(dist, req.v0, req.limits).intervals[-1][1]:
         event("premise fails on part of the set (scan)")
     if isinstance(result, NoPlan):
         assert result.reason and result.binding
@@ -225,17 +258,17 @@ def test_every_plan_satisfies_every_constraint_and_is_minimal(req: PlanRequest):
 
 
 @SLOW
-@given(requests())
+@given(requests() | mid_requests())
 def test_no_smaller_feasible_travel_time_is_missed(req: PlanRequest):
     """A coarse grid over the whole exact set finds no clearly feasible T below the answer."""
     result = plan(req)
     upto = result.T - 1e-3 if isinstance(result, Plan) else math.inf
-    for lo, hi in feasible_set(req.S, req.v0, req.limits).intervals:
+    for lo, hi in feasible_set(req.S - req.s0, req.v0, req.limits).intervals:
         hi = min(hi, upto)
         for tau_f in np.linspace(lo + 1e-7, hi, max(2, min(150, int((hi - lo) / 0.02)))):
             if tau_f > hi:
                 continue
-            tr = unconstrained(req.S, req.v0, req.t0, float(tau_f))
+            tr = candidate(req, float(tau_f))
             if sampled_slack(req, tr, n=201) < 1e-6 or limit_breach(req, tr, n=201) > 0:
                 continue
             # clearly feasible by a coarse sampling: confirm densely and exactly
