@@ -21,8 +21,8 @@ from collections import deque
 from dataclasses import dataclass, field
 from typing import Any
 
-from mainframe.results import MOVING_SPEED, STOP_SPEED
 from mainframe.roadmap import RoadMap
+from mainframe.traffic import MOVING_SPEED, STOP_SPEED
 from vehicle_agent.bodies import FRONT_OFFSET, body_gap, corners
 from vehicle_agent.car import LAB_CAR
 

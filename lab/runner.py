@@ -463,7 +463,6 @@ def _progress(scenario: Scenario, epoch: int, status: list[MainframeStatus],
     tty = sys.stderr.isatty()
     last_line = 0.0
     done_since: float | None = None
-    n = sum(not v.human for v in scenario.spec.vehicles)
     lost_recorder = False
     while time.time_ns() < min(deadline, schedule.end_ns or deadline):
         schedule.step(time.time_ns())
@@ -490,7 +489,7 @@ def _progress(scenario: Scenario, epoch: int, status: list[MainframeStatus],
             last_line = time.monotonic()
             zones = " ".join(f"{z}:{c}" for z, c in sorted(st.zones.items())) or "-"
             line = (f"run {k}/{total} t={st.t_s:6.1f} s  in zones {zones}  plans {st.plans}  "
-                    f"done {st.done}/{n}")
+                    f"done {st.done}/{st.total}")
             print(("\r" + line + "   ") if tty else line, end="" if tty else "\n",
                   file=sys.stderr, flush=True)
         time.sleep(0.2)

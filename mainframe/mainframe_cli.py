@@ -341,14 +341,14 @@ class Mainframe:
         world = self.world
         assert world is not None
         modes = Counter(c.mode for c in world.cavs.values())
-        cavs = len(world.cavs) - modes.get("human", 0) - modes.get("failed", 0)
+        done, total = world.progress()
         zones = Counter(c.zone.zone for c in world.cavs.values()
                         if c.zone is not None and c.mode in ("zone", "baseline"))
         with self.lock:
             plans = self.plans
         self.status.put(MainframeStatus(
             self.status.header(), self.run, (now - world.epoch_ns) / NS, dict(modes),
-            dict(zones), plans, modes.get("parked", 0), cavs,
+            dict(zones), plans, done, total,
             stopped=bool(self.stopped_reason), reason=self.stopped_reason,
             clock_offsets_ms={h: round(ms, 3) for h, ms in self.monitor.clock_ms.items()}))
 

@@ -27,6 +27,7 @@ from mainframe import energy
 from mainframe.feasibility import feasible_set
 from mainframe.human_gaps import human_gaps
 from mainframe.scenario import Scenario
+from mainframe.traffic import STOP_SPEED, Sample, crossing, stops, traffic
 from minicity import runlog
 from minicity.geometry import quaternion_yaw
 from schemas import codec
@@ -42,12 +43,10 @@ from schemas.keys import (
 )
 from schemas.mainframe import MainframeStatus, PlanAnswerMsg, RunControl, ZoneEvent
 from schemas.vehicle import MocapPose, TruthPose
-from vehicle_agent.bodies import FRONT_OFFSET, body_gap, corners
+from vehicle_agent.bodies import body_gap, corners
 from vehicle_agent.car import LAB_CAR
 
 NS = 1_000_000_000
-STOP_SPEED = 0.02  # [m/s] below this a car has stopped ...
-MOVING_SPEED = 0.05  # [m/s] ... once it has moved faster than this (no chatter at rest)
 SLOT_NS = 10_000_000  # truth is compared between cars every 10 ms, interpolated to that grid
 MAX_SAMPLE_GAP_NS = 100_000_000  # no interpolation across a longer gap in a body's poses
 SPEED_HALF_NS = 100_000_000  # speed from the positions this long before and after a pose
@@ -56,7 +55,6 @@ TRUTH_CHECK = ("vmin", "vavg", "exit_time_rmse_pct", "speed_error_max", "stops",
                "min_gap_m", "human_gap_min_m")
 
 
-Sample = tuple[int, float, float, float, float]  # t_ns, x, y, yaw, v
 
 
 @dataclass
@@ -193,23 +191,6 @@ def gaps(truth: dict[str, list[Sample]]) -> tuple[float, int]:
 
 
 # --- per vehicle ------------------------------------------------------------------------------
-def _crossing(samples: list[Sample], path: Any, target: float, t_from: int) -> int | None:
-    """When the front bumper first passes path s = `target` after `t_from` (interpolated)."""
-    i = bisect_left(samples, (t_from,))
-    hint: float | None = None
-    prev: tuple[int, float] | None = None
-    for t, x, y, yaw, _ in samples[i:]:
-        pr = path.project(x, y, yaw, hint=hint)
-        hint = pr.s
-        ahead = path.delta(target, pr.s + FRONT_OFFSET) if path.closed else (
-            pr.s + FRONT_OFFSET - target)
-        if prev is not None and prev[1] < 0.0 <= ahead and ahead - prev[1] < 1.0:
-            frac = -prev[1] / (ahead - prev[1])
-            return round(prev[0] + frac * (t - prev[0]))
-        prev = (t, ahead)
-    return None
-
-
 def _energy(p: dict[str, Any], samples: list[Sample], t_in: int, t_out: int,
             ans: PlanAnswerMsg | None) -> None:
     """A pass's energy achieved (and planned) and, with a plan, its largest speed error and
@@ -220,6 +201,10 @@ def _energy(p: dict[str, Any], samples: list[Sample], t_in: int, t_out: int,
     got = energy.achieved(speeds, t_in, t_out)
     p["energy_actual"], p["u_abs_max"] = got if got else (None, None)
     if ans is None:
+        return
+    if p.get("replans"):  # the pass was no one plan: its error against the last, from its start
+        p["speed_error_max"] = energy.speed_error_max(speeds, ans.t0_ns, ans.a, ans.b, ans.c,
+                                                      max(t_in, ans.t0_ns), t_out)
         return
     p["energy_planned"] = energy.planned(ans.a, ans.b, p["planned_T_s"])
     p["speed_error_max"] = energy.speed_error_max(speeds, ans.t0_ns, ans.a, ans.b, ans.c,
@@ -240,19 +225,6 @@ def _replans(events: list[ZoneEvent], entry: int) -> list[ZoneEvent]:
     return out
 
 
-def _stops(samples: list[Sample], t_from: int, t_to: int) -> int:
-    stops, moving = 0, False
-    for t, *_, v in samples:
-        if t < t_from or t > t_to:
-            continue
-        if v > MOVING_SPEED:
-            moving = True
-        elif v < STOP_SPEED and moving:
-            stops += 1
-            moving = False
-    return stops
-
-
 def compute(scenario: Scenario, log: RunLog, mode: str, seed: int) -> dict[str, Any]:
     """The contract's results.json for one run: measured from the poses, checked on truth."""
     rows, summary = _score(scenario, log, samples_of(log))
@@ -263,6 +235,8 @@ def compute(scenario: Scenario, log: RunLog, mode: str, seed: int) -> dict[str, 
         "completed": len({e.vehicle for e in log.events if e.kind == "done"}),
         "measured_by": "mocap" if log.measured else "truth",
     })
+    flow, zones = traffic(scenario, samples_of(log), log.epoch_ns)
+    summary.update(flow)
     if log.truth and log.measured:
         _, check = _score(scenario, log, log.truth)
         summary["truth"] = {k: check[k] for k in TRUTH_CHECK if k in check}
@@ -272,6 +246,7 @@ def compute(scenario: Scenario, log: RunLog, mode: str, seed: int) -> dict[str, 
         "controller": scenario.spec.controller,
         "seed": seed,
         "vehicles": rows,
+        "zones": zones,
         "summary": summary,
     }
     if any(d.deliver_to for d in scenario.spec.drones):
@@ -309,8 +284,8 @@ def _score(scenario: Scenario, log: RunLog, bodies: dict[str, list[Sample]]
             elif e.kind == "entry":
                 inside = e.zone
                 zp = road.zones[e.zone].paths[spec.path]
-                t_in = _crossing(samples, path, zp.entry_s, e.t_ns - 2 * NS) or e.t_ns
-                t_out = _crossing(samples, path, path.wrap(zp.entry_s + zp.length), t_in)
+                t_in = crossing(samples, path, zp.entry_s, e.t_ns - 2 * NS) or e.t_ns
+                t_out = crossing(samples, path, path.wrap(zp.entry_s + zp.length), t_in)
                 speeds = [v for *_, v in samples[bisect_left(samples, (t_in,)):bisect_left(
                     samples, (t_out + 1,))]] if t_out else []
                 zone_speeds.extend(speeds)
@@ -354,7 +329,7 @@ def _score(scenario: Scenario, log: RunLog, bodies: dict[str, list[Sample]]
             "path": spec.path,
             "vmin": min((p["vmin"] for p in passes if "vmin" in p), default=None),
             "vavg": statistics.fmean(zone_speeds) if zone_speeds else None,
-            "stops": _stops(samples, start, done),
+            "stops": stops(samples, start, done),
             "planned_exit_s": first.get("planned_exit_s"),
             "actual_exit_s": first.get("actual_exit_s"),
             "plan_us": first.get("plan_us"),

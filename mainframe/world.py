@@ -51,6 +51,8 @@ class World:
         self._zone_locks = {zid: threading.Lock() for zid in road.zones}
         self._accel: dict[str, dict[str, float]] = {zid: {} for zid in road.zones}
         self.cavs: dict[str, CavCore] = {}
+        self.humans = {v.id for v in scenario.spec.vehicles if v.human}  # the scenario's
+        self._inside: set[tuple[str, str]] = set()  # (human, zone) it is in
         self._build(epoch_ns)
 
     def _build(self, epoch_ns: int) -> None:
@@ -130,11 +132,13 @@ class World:
         return (since - self.epoch_ns) / NS
 
     def track(self, human: CavCore) -> None:
-        """Update a human car's occupancy of every zone on its path; flag broken plans."""
+        """Update a human car's occupancy of every zone on its path (and count its passes);
+        flag broken plans."""
         if not human.pose_ns:
             return
         for zid in self.scenario.road.zones:
             occ = self.occupant(human, zid)
+            self._count_pass(human, zid, occ)
             with self._zone_locks[zid]:
                 coord = self.coordinators[zid]
                 if occ is None:
@@ -144,6 +148,29 @@ class World:
                 broken = coord.violations()
             for vid in broken:
                 self.cavs[vid].broken = True
+
+    def _count_pass(self, human: CavCore, zone: str, occ: Occupant | None) -> None:
+        """A human car's zone passes: each time its front leaves a zone it was in."""
+        key = (human.id, zone)
+        if occ is not None and 0.0 <= occ.s <= self.scenario.road.zones[zone].paths[
+                human.path_id].length:
+            self._inside.add(key)
+        elif key in self._inside:
+            self._inside.discard(key)
+            human.passes_done += 1
+
+    def progress(self) -> tuple[int, int]:
+        """(done, total): CAVs parked and the scenario's human cars through their passes,
+        of the CAVs still under control and those human cars — a run ends at done = total."""
+        done = total = 0
+        for cav in self.cavs.values():
+            if cav.id in self.humans:
+                total += 1
+                done += cav.passes_done >= cav.params.passes * len(cav.zones())
+            elif cav.mode not in ("human", "failed"):
+                total += 1
+                done += cav.mode == "parked"
+        return done, total
 
     def take_over(self, cav: CavCore, mode: Literal["human", "failed"] = "human") -> None:
         """A station took `cav` over (its agent reports manual mode; from now on a human
@@ -287,4 +314,5 @@ class World:
             yield ZoneCar(cav.id, cav.path_id, s_local, cav.v, gap, v_lead, cav.params.length)
 
     def done(self) -> bool:
-        return all(c.mode in ("parked", "human", "failed") for c in self.cavs.values())
+        done, total = self.progress()
+        return done >= total

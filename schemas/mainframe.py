@@ -61,8 +61,8 @@ class MainframeStatus(msgspec.Struct):
     modes: dict[str, int]  # mode → number of CAVs
     zones: dict[str, int]  # zone → CAVs in it
     plans: int
-    done: int
-    total: int
+    done: int  # CAVs parked and the scenario's human cars through their passes …
+    total: int  # … of the CAVs under control and those human cars
     stopped: bool = False
     reason: str = ""  # why the run was stopped (safety monitor)
     clock_offsets_ms: dict[str, float] = {}  # host → its clock's lead over the mainframe's

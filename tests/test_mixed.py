@@ -35,9 +35,11 @@ def test_the_human_car_is_tracked_not_driven(world: World):
     (occ,) = world.coordinators[ZONE].occupants
     assert occ.vehicle == "4" and occ.human and occ.s == pytest.approx(1.0, abs=1e-3)
     assert occ.v == pytest.approx(0.4, abs=0.01)
+    assert world.progress() == (0, 6)  # 5 CAVs and the human, none through yet
     _put(human, 5.0, 0.4, 12.0)  # the rear is γ past the zone exit (3.8 m): out
     world.track(human)
     assert world.coordinators[ZONE].occupants == ()
+    assert human.passes_done == 1 and world.progress() == (1, 6)  # its pass counts
 
 
 def _unseen_then_near(world: World) -> tuple[CavCore, CavCore]:
