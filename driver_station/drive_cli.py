@@ -24,6 +24,7 @@ from typing import Any
 from driver_station.devices import JoystickInput, KeyboardInput, load_pygame, open_window
 from driver_station.human import REACTION_RANGE, STEER_DELAY_RANGE, HumanParams
 from driver_station.mapping import DEFAULT_MAPPING, Mapping, load_mapping
+from driver_station.recorded import load_profile
 from driver_station.script import ScriptedSeat
 from driver_station.sdl_virtual import TimelinePlayer, load_timeline
 from driver_station.sessionlog import SessionLog
@@ -80,6 +81,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
                    help=f"reaction time [s] (default: drawn in {REACTION_RANGE})")
     g.add_argument("--steer-delay-s", type=Real(0, 10),
                    help=f"steering delay [s] (default: drawn in {STEER_DELAY_RANGE})")
+    g.add_argument("--speed-noise", type=Real(0, 1),
+                   help="relative error σ_v of its own speed estimate (default 0.03)")
+    g.add_argument("--gap-noise", type=Real(0, 2),
+                   help="relative error V_s of its gap estimate (default 0.1)")
+    g.add_argument("--replay", metavar="SESSION.mcap",
+                   help="drive the speed a person asked for in this recorded session "
+                        "(driver_station/recorded.py), keeping lane and distance as scripted")
     g.add_argument("--start-s", type=Real(), metavar="S",
                    help="wait for the runner's start; drive from its epoch + S s, holding the "
                         "car braked (in manual mode) until then; end with the run")
@@ -98,7 +106,8 @@ def _check_args(args: argparse.Namespace) -> None:
         raise bad("--calibrate", "needs --input joystick and --mapping FILE to write")
     if args.virtual_joystick and args.input != "joystick":
         raise bad("--virtual-joystick", "needs --input joystick")
-    script_only = ("path", "v0", "reaction_s", "steer_delay_s", "start_s")
+    script_only = ("path", "v0", "reaction_s", "steer_delay_s", "speed_noise", "gap_noise",
+                   "replay", "start_s")
     if args.input != "script":
         for name in script_only:
             if getattr(args, name) is not None:
@@ -127,10 +136,15 @@ def _script(args: argparse.Namespace, road: RoadMap) -> ScriptedSeat | None:
         fixed["reaction_s"] = args.reaction_s
     if args.steer_delay_s is not None:
         fixed["steer_delay_s"] = args.steer_delay_s
+    if args.speed_noise is not None:
+        fixed["speed_noise"] = args.speed_noise
+    if args.gap_noise is not None:
+        fixed["gap_noise"] = args.gap_noise
     if args.v0 is not None:
         fixed["idm"] = IdmParams(v0=args.v0)
+    replay = load_profile(args.replay) if args.replay else None
     return ScriptedSeat(road, HumanParams.draw(args.seed, **fixed), args.seed,
-                        args.body or f"car{args.car}", args.path, args.start_s)
+                        args.body or f"car{args.car}", args.path, args.start_s, replay=replay)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -39,6 +39,7 @@ from mainframe.idm import TESTBED, IdmParams, acceleration
 from mainframe.roadmap import Path
 from vehicle_agent.car import LAB_CAR, CarParams
 
+DESIRED_MIN = 0.02  # [m/s] the least desired speed IDM is given (0 is held by the cap)
 REACTION_RANGE = (0.4, 1.2)  # [s] T'
 STEER_DELAY_RANGE = (0.2, 0.4)  # [s]
 
@@ -134,8 +135,10 @@ class HumanDriver:
         self.rng = random.Random(f"human-noise-{self.seed}")
         self._w = [self.rng.gauss(0.0, 1.0) for _ in range(3)]  # stationary from the start
 
-    def step(self, t: float, own: Seen, others: list[Seen]) -> Decision:
-        """Decide at time t [s] from the own car and the others as seen now."""
+    def step(self, t: float, own: Seen, others: list[Seen], desired: float | None = None
+             ) -> Decision:
+        """Decide at time t [s] from the own car and the others as seen now; `desired`: the
+        speed [m/s] it wants now, if not its IDM's v0 (a recorded person's, replayed)."""
         p = self.params
         dt = 0.0 if self._t is None else max(0.0, min(0.2, t - self._t))
         self._t = t
@@ -159,8 +162,11 @@ class HumanDriver:
         tr = p.reaction_s
         v_lead = max(0.0, then.v - then.dv)
         gap_prog = then.gap - tr * then.dv if math.isfinite(then.gap) else math.inf
-        a = acceleration(v_est, gap_prog, v_lead, self.idm)
-        top = self.idm.v0
+        idm = self.idm
+        if desired is not None:  # IDM's free-road term needs v0 > 0: a stop is the cap below
+            idm = replace(idm, v0=max(desired, DESIRED_MIN))
+        a = acceleration(v_est, gap_prog, v_lead, idm)
+        top = idm.v0 if desired is None else max(desired, 0.0)
         self.speed = max(0.0, min(top, self.speed + a * dt, v_est + p.windup))
         return Decision(self.speed, self._steer(t, v_est), a, leader, proj.s)
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from driver_station.human import Decision, HumanDriver, HumanParams, Seen
+from driver_station.recorded import SpeedProfile
 from driver_station.tracks import BodyState, car_id
 from mainframe.roadmap import RoadMap
 
@@ -35,14 +36,28 @@ class ScriptedSeat:
     own_body: str
     path: str | None = None  # None: matched from the first pose
     start_s: float | None = None  # wait for a run, drive from its epoch + this [s]
+    replay: SpeedProfile | None = None  # a person's recorded speed wish, driven again
     epoch_ns: int | None = None  # the run's epoch, once it started
     driver: HumanDriver | None = None
     decision: Decision | None = None
     _steer: float = field(default=0.0)
+    _first_ns: int | None = None
 
     def __post_init__(self) -> None:
         if self.path is not None:
             self.driver = HumanDriver(self.road.paths[self.path], self.params, self.seed)
+
+    def _since(self, now_ns: int) -> float | None:
+        """[s] since it started driving (None: not yet; without a start, since its first
+        step)."""
+        if self.start_s is None:
+            if self._first_ns is None:
+                self._first_ns = now_ns
+            return (now_ns - self._first_ns) / NS
+        if self.epoch_ns is None:
+            return None
+        since = (now_ns - self.epoch_ns) / NS - self.start_s
+        return since if since >= 0.0 else None
 
     def started(self, now_ns: int) -> bool:
         if self.start_s is None:
@@ -61,7 +76,11 @@ class ScriptedSeat:
                   if b.body != self.own_body and now_ns - b.t_ns <= SEEN_MAX_AGE_NS
                   and (cid := car_id(b.body)) is not None]
         me = Seen(car_id(own.body) or own.body, own.x, own.y, own.yaw, own.v)
-        d = self.driver.step(now_ns / NS, me, others)
+        desired = None
+        if self.replay is not None:
+            since = self._since(now_ns)
+            desired = self.replay.at(since) if since is not None else 0.0
+        d = self.driver.step(now_ns / NS, me, others, desired)
         self.decision = d
         self._steer = d.steer
         if not self.started(now_ns):

@@ -1,4 +1,5 @@
-"""`minicity campaign SCENARIO --delay-ms … --loss … --mode hil|sim --out DIR`: fault campaigns.
+"""`minicity campaign SCENARIO --delay-ms … --loss … --mode hil|sim --out DIR`: fault campaigns,
+and with `--penetration SHARES` studies of the CAV share in mixed traffic.
 
 One experiment per grid cell (delay × loss × burst length, every seed), the faults applied to
 the chosen links from the run's start, each cell scored like any run. DIR gets
@@ -6,6 +7,12 @@ the chosen links from the run's start, each cell scored like any run. DIR gets
 heat maps of collisions, min gap, vavg, stops and exit-time RMSE, and `cells/<cell>/` with
 each cell's run.mcap and results.json. A run the safety monitor stops is scored from its log
 and named in the cell; the campaign goes on.
+
+With `--penetration`, each share is a cell (times each fault cell; no faults unless asked):
+per seed, that share of the scenario's cars are CAVs and the rest scripted humans
+(lab/penetration.py), each seed's fleet a run of its own in `cells/<cell>/seed<k>/`; the cell
+is scored over every vehicle (throughput, travel time, stops, energy, collisions, min gap),
+and `penetration.png` draws each against the share.
 """
 
 from __future__ import annotations
@@ -20,7 +27,8 @@ from typing import Any
 
 import msgspec
 
-from lab.runner import RunFailedError, experiment
+from lab.penetration import cav_ids, fleet
+from lab.runner import RunFailedError, combine, experiment
 from lab.security import private_lab
 from mainframe.scenario import Scenario, load_scenario
 from minicity.arguments import Integer, Real, out_dir
@@ -54,10 +62,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("scenario", help="scenario name (mainframe/scenarios/NAME.yaml) or file")
     parser.add_argument("--out", type=out_dir, required=True,
                         help="directory for campaign.json and cells")
-    parser.add_argument("--delay-ms", default="0,50,100,200", help="delays, comma-separated")
+    parser.add_argument("--delay-ms", help="delays, comma-separated (default 0,50,100,200; "
+                        "with --penetration 0)")
     parser.add_argument("--jitter-ms", type=Real(0, 600_000), default=0.0,
                         help="Gaussian jitter on every delay (std. deviation)")
-    parser.add_argument("--loss", default="0,0.1,0.3", help="loss probabilities")
+    parser.add_argument("--loss", help="loss probabilities (default 0,0.1,0.3; with "
+                        "--penetration 0)")
     parser.add_argument("--burst", default="1",
                         help="mean loss-burst lengths in messages (1: independent losses; "
                              "> 1: Gilbert-Elliott bursts with the same mean loss)")
@@ -68,6 +78,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--runs", type=Integer(1, 1000), default=1, help="seeds per cell")
     parser.add_argument("--variant", help="one of the scenario's variants")
     parser.add_argument("--prefix", default="minicity", help="key prefix of the runs")
+    parser.add_argument("--penetration", metavar="SHARES",
+                        help="CAV shares in [0, 1], comma-separated: that share of the cars are "
+                             "CAVs, the others scripted humans (drawn per seed)")
+    parser.add_argument("--seeds", type=Integer(1, 1000), dest="runs", default=argparse.SUPPRESS,
+                        help="seeds per cell (the same as --runs)")
 
 
 def _numbers(arg: str, text: str, low: float, high: float) -> list[float]:
@@ -84,8 +99,10 @@ def _numbers(arg: str, text: str, low: float, high: float) -> list[float]:
 
 
 def grid(args: argparse.Namespace) -> list[Cell]:
-    delays = _numbers("--delay-ms", args.delay_ms, 0.0, 10_000.0)
-    losses = _numbers("--loss", args.loss, 0.0, 1.0)
+    quiet = bool(args.penetration)  # a share study: no faults unless asked for
+    delays = _numbers("--delay-ms", args.delay_ms or ("0" if quiet else "0,50,100,200"),
+                      0.0, 10_000.0)
+    losses = _numbers("--loss", args.loss or ("0" if quiet else "0,0.1,0.3"), 0.0, 1.0)
     bursts = _numbers("--burst", args.burst, 1.0, 1e6)
     return [Cell(d, p, b) for b in bursts for p in losses for d in delays]
 
@@ -123,6 +140,8 @@ def run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario, args.variant)
     cells = grid(args)
     names = links(args.links)
+    shares = _numbers("--penetration", args.penetration, 0.0, 1.0) if args.penetration \
+        else None
     seeds = [args.seed + k for k in range(args.runs)]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -131,7 +150,12 @@ def run(args: argparse.Namespace) -> int:
         for i, cell in enumerate(cells, 1):
             log.info("cell %d/%d: delay %g ms, loss %g, burst %g on %s", i, len(cells),
                      cell.delay_ms, cell.loss, cell.burst, ",".join(names))
-            entries.append(run_cell(scenario, cell, names, args, seeds, out))
+            if shares is None:
+                entries.append(run_cell(scenario, cell, names, args, seeds, out))
+                continue
+            for share in shares:
+                log.info("CAV share %g", share)
+                entries.append(run_share(scenario, share, cell, names, args, seeds, out))
     except RunFailedError as exc:  # a process died: the campaign cannot go on
         print(f"minicity campaign: {exc}", file=sys.stderr)
         return 1
@@ -139,12 +163,14 @@ def run(args: argparse.Namespace) -> int:
         print("minicity campaign: interrupted; every process stopped", file=sys.stderr)
         return 130
     report = summarise(scenario, args, names, seeds, entries)
+    if shares is not None:
+        report["penetration"] = shares
     (out / "campaign.json").write_text(json.dumps(report, indent=2))
     text = table(report)
     (out / "campaign.md").write_text(text + "\n")
-    from lab.campaign_plots import heat_maps  # matplotlib only when writing
+    from lab.campaign_plots import heat_maps, share_plot  # matplotlib only when writing
 
-    figures = heat_maps(report, out)
+    figures = [share_plot(report, out)] if shares is not None else heat_maps(report, out)
     print(text)
     print(f"\nwrote {out / 'campaign.json'}, {out / 'campaign.md'}, "
           + ", ".join(str(f) for f in figures))
@@ -165,6 +191,32 @@ def run_cell(scenario: Scenario, cell: Cell, names: list[str], args: argparse.Na
             "burst": cell.burst, "links": names, "seeds": seeds,
             "summary": report["summary"], "stopped": report.get("stopped", []),
             "dir": str(Path("cells") / cell.label)}
+
+
+def run_share(scenario: Scenario, share: float, cell: Cell, names: list[str],
+              args: argparse.Namespace, seeds: list[int], out: Path) -> dict[str, Any]:
+    """One CAV share (under one fault cell): each seed's fleet run on its own."""
+    rules = cell_rules(cell, names, args.jitter_ms, args.seed)
+    label = f"cav{share:g}-{cell.label}"
+    cell_dir = out / "cells" / label
+    summaries, stopped, fleets = [], [], {}
+    for seed in seeds:
+        seed_dir = cell_dir / f"seed{seed}"
+        mixed = fleet(scenario, share, seed, seed_dir)
+        fleets[str(seed)] = cav_ids(scenario, share, seed)
+        faulty = msgspec.structs.replace(mixed, link_faults=[*mixed.link_faults, *rules])
+        credentials = None
+        if args.mode == "hil":
+            credentials = private_lab(mixed, seed_dir / "logs" / "secure", args.prefix)
+        report = experiment(faulty, [seed], seed_dir, args.mode, None, None, args.prefix,
+                            plots=False, keep_going=True, credentials=credentials)
+        summaries.append(report["summary"])
+        stopped += report.get("stopped", [])
+    return {"share": share, "cavs": fleets, "vehicles": len(scenario.spec.vehicles),
+            "delay_ms": cell.delay_ms, "jitter_ms": args.jitter_ms, "loss": cell.loss,
+            "burst": cell.burst, "links": names, "seeds": seeds,
+            "summary": combine(summaries), "runs": summaries, "stopped": stopped,
+            "dir": str(Path("cells") / label)}
 
 
 def summarise(scenario: Scenario, args: argparse.Namespace, names: list[str],
@@ -195,6 +247,9 @@ def table(report: dict[str, Any]) -> str:
     def f(x: Any, spec: str) -> str:
         return "-" if x is None else format(x, spec)
 
+    if "penetration" in report:
+        return share_table(report)
+
     head = [f"# {report['scenario']} campaign ({report['mode']}; links "
             f"{', '.join(report['links'])}; seeds {report['seeds']})", "",
             "| delay ms | loss | burst | collisions | min gap m | vmin m/s | vavg m/s | "
@@ -209,4 +264,27 @@ def table(report: dict[str, Any]) -> str:
                     f"{s['stops']} | {s.get('completed', '-')} | "
                     f"{f(s['exit_time_rmse_pct'], '.2f')} | "
                     f"{f(s.get('energy_actual'), '.4f')} | {len(e['stopped'])} |")
+    return "\n".join(head + rows)
+
+
+def share_table(report: dict[str, Any]) -> str:
+    """campaign.md of a penetration study: one row per CAV share (and fault cell)."""
+    def f(x: Any, spec: str) -> str:
+        return "-" if x is None else format(x, spec)
+
+    head = [f"# {report['scenario']} penetration study ({report['mode']}; seeds "
+            f"{report['seeds']}; every vehicle's passes)", "",
+            "| CAV share | delay ms | loss | collisions | min gap m | throughput /min | "
+            "mean travel s | mean delay s | stops | J m²/s³ | CAV vmin m/s | completed |",
+            "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    rows = []
+    for e in report["cells"]:
+        s = e["summary"]
+        rows.append(f"| {e['share']:g} | {e['delay_ms']:g} | {e['loss']:g} | "
+                    f"{s['collisions']} | {f(s['min_gap_m'], '.3f')} | "
+                    f"{f(s.get('throughput_per_min'), '.2f')} | "
+                    f"{f(s.get('mean_travel_time_s'), '.2f')} | "
+                    f"{f(s.get('mean_delay_s'), '.2f')} | {s.get('stops_all', '-')} | "
+                    f"{f(s.get('energy_all_mean'), '.4f')} | {f(s['vmin'], '.3f')} | "
+                    f"{s.get('completed', '-')} |")
     return "\n".join(head + rows)

@@ -32,7 +32,7 @@ from lab.security import private_lab, write_lab
 from lab.sim import DONE_HOLD_S, EPOCH_NS, LEAD_S, SimProc, SimRun, simulate
 from mainframe.plots import plot_all
 from mainframe.results import TRUTH_CHECK, compute, read_log
-from mainframe.scenario import Scenario, load_scenario
+from mainframe.scenario import Scenario, VehicleSpec, load_scenario
 from mainframe.world import World
 from minicity import runlog
 from minicity.arguments import Integer, in_file, out_dir
@@ -372,7 +372,7 @@ def run_processes(scenario: Scenario, world: World, seed: int, mocap_cfg: Path, 
                 "drive", "--car", v.id, "--station", f"st{v.id}", "--map", road,
                 "--input", "script", "--headless", "--path", v.path,
                 "--seed", str(seed * 1000 + i), "--scenario", scenario.name,
-                "--start-s", f"{(cav.start_ns - world.epoch_ns) / NS:.3f}",
+                "--start-s", f"{(cav.start_ns - world.epoch_ns) / NS:.3f}", *_driver(v),
                 "--session-out", str(logs / f"session-run{k}-car{v.id}.mcap"))))
     hosted = [v for v in spec.vehicles if v not in alone]
     for j in range(0, len(hosted), per_process):
@@ -497,16 +497,28 @@ def _progress(scenario: Scenario, epoch: int, status: list[MainframeStatus],
         print(file=sys.stderr)
 
 
+def _driver(v: VehicleSpec) -> tuple[str, ...]:
+    """A human car's driver model (its scenario's `driver:`) as the station's options."""
+    d = v.driver
+    if d is None:
+        return ()
+    out: list[str] = []
+    for name in ("v0", "reaction_s", "steer_delay_s", "speed_noise", "gap_noise", "replay"):
+        if (x := getattr(d, name)) is not None:
+            out += ["--" + name.replace("_", "-"), str(x)]
+    return tuple(out)
+
+
 # --- results ----------------------------------------------------------------------------------
 def _aggregate(results: list[dict[str, Any]]) -> dict[str, Any]:
     if len(results) == 1:
         return results[0]
     first = results[0]
     summaries = [r["summary"] for r in results]
-    summary = {**_combine(summaries), "measured_by": first["summary"].get("measured_by")}
+    summary = {**combine(summaries), "measured_by": first["summary"].get("measured_by")}
     truths = [s["truth"] for s in summaries if "truth" in s]
     if len(truths) == len(summaries):  # the emulators' view of every run, combined alike
-        summary["truth"] = {k: v for k, v in _combine(truths).items() if k in TRUTH_CHECK}
+        summary["truth"] = {k: v for k, v in combine(truths).items() if k in TRUTH_CHECK}
     report: dict[str, Any] = {
         "scenario": first["scenario"], "mode": first["mode"], "controller": first["controller"],
         "seed": first["seed"], "seeds": [r["seed"] for r in results],
@@ -534,7 +546,7 @@ def _aggregate(results: list[dict[str, Any]]) -> dict[str, Any]:
     return report
 
 
-def _combine(summaries: list[dict[str, Any]]) -> dict[str, Any]:
+def combine(summaries: list[dict[str, Any]]) -> dict[str, Any]:
     """One summary of several runs' summaries: extremes, means, RMS and sums as each fits."""
     def values(key: str) -> list[float]:
         return [s[key] for s in summaries if s.get(key) is not None]
@@ -561,6 +573,11 @@ def _combine(summaries: list[dict[str, Any]]) -> dict[str, Any]:
         "messages_recorded": sum(values("messages_recorded")),
         "duration_s": sum(values("duration_s")),
         "completed": sum(values("completed")),
+        "throughput_per_min": mean("throughput_per_min"),
+        "mean_travel_time_s": mean("mean_travel_time_s"),
+        "mean_delay_s": mean("mean_delay_s"),
+        "stops_all": sum(values("stops_all")),
+        "energy_all_mean": mean("energy_all_mean"),
         **({k: min(values(k), default=None) for k in ("human_gap_min_m",
             "human_following_gap_min_m")} if any("human_gap_min_m" in s for s in summaries)
            else {}),

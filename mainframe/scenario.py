@@ -65,6 +65,18 @@ class MocapSpec(msgspec.Struct, forbid_unknown_fields=True, frozen=True):
     names: dict[str, str] = {}  # vehicle id → rigid-body name in the system (default car<id>)
 
 
+class DriverSpec(msgspec.Struct, forbid_unknown_fields=True, frozen=True):
+    """A human car's scripted driver (driver_station/human.py): what is not given is drawn
+    from the run's seed (reaction time, steering delay) or is the model's default."""
+
+    v0: float | None = None  # [m/s] desired speed
+    reaction_s: float | None = None  # [s] T'
+    steer_delay_s: float | None = None  # [s]
+    speed_noise: float | None = None  # σ_v: relative error of its own speed estimate
+    gap_noise: float | None = None  # V_s: relative error of its gap estimate
+    replay: str | None = None  # a recorded session (MCAP): the person's speed, driven again
+
+
 class VehicleSpec(msgspec.Struct, forbid_unknown_fields=True):
     id: str
     path: str
@@ -72,6 +84,7 @@ class VehicleSpec(msgspec.Struct, forbid_unknown_fields=True):
     entry_speed: float = 0.4  # [m/s]
     physical: bool = False  # a real car: its own CAN bus and the real mocap source
     human: bool = False  # driven by a (scripted) human through a driver station
+    driver: DriverSpec | None = None  # that human's model (default: drawn per seed)
     can_interface: str | None = None  # physical cars: e.g. socketcan
     can_channel: str | None = None  # e.g. can0
     passes: int = 1  # control-zone passes to record before it parks
@@ -180,6 +193,7 @@ def load_scenario(ref: str, variant: str | None = None) -> Scenario:
         data.update(spec.variants[variant])
         spec = msgspec.convert(data, ScenarioFile)
     road = load_map(spec.map)
+    spec = _replays_from(spec, path.parent)
     _check(spec, road, source)
     link_faults, process_faults = _faults(spec, source)
     return Scenario(spec.name or path.stem, source, spec, road, link_faults, process_faults)
@@ -220,6 +234,36 @@ def _faults(spec: ScenarioFile, source: str) -> tuple[list[FaultRule], list[Proc
     return rules, procs
 
 
+def _replays_from(spec: ScenarioFile, base: Path) -> ScenarioFile:
+    """A driver's `replay` session, relative to the scenario file's folder, made absolute:
+    every process of the run reads it, from wherever it runs."""
+    vehicles = []
+    for v in spec.vehicles:
+        if v.driver is not None and v.driver.replay and not Path(v.driver.replay).is_absolute():
+            where = str((base / v.driver.replay).resolve())
+            v = msgspec.structs.replace(v, driver=msgspec.structs.replace(v.driver, replay=where))
+        vehicles.append(v)
+    return msgspec.structs.replace(spec, vehicles=vehicles)
+
+
+DRIVER_RANGES = {"v0": (0.0, 1.0, False), "reaction_s": (0.0, 3.0, False),
+                 "steer_delay_s": (0.0, 1.0, True), "speed_noise": (0.0, 1.0, True),
+                 "gap_noise": (0.0, 2.0, True)}  # field → (low, high, low allowed)
+
+
+def _check_driver(d: DriverSpec, human: bool, source: str, where: str) -> None:
+    """A driver model's values within what the station accepts, and for a human car."""
+    if not human:
+        raise InputError(source, where, "a driver model is for a human car (human: true)")
+    for name, (lo, hi, closed) in DRIVER_RANGES.items():
+        x = getattr(d, name)
+        if x is not None and not ((lo <= x if closed else lo < x) and x <= hi):
+            raise InputError(source, f"{where}.{name}", f"{x} is outside "
+                             f"{'[' if closed else '('}{lo:g}, {hi:g}]")
+    if d.replay is not None and not Path(d.replay).is_file():
+        raise InputError(source, f"{where}.replay", f"no such session file {d.replay!r}")
+
+
 def _check(spec: ScenarioFile, road: RoadMap, source: str) -> None:
     seen: set[str] = set()
     for i, v in enumerate(spec.vehicles):
@@ -241,6 +285,8 @@ def _check(spec: ScenarioFile, road: RoadMap, source: str) -> None:
         if v.physical and v.car_model:
             raise InputError(source, f"{where}.car_model", "a physical car is as it is: "
                              "car_model is for emulated cars")
+        if v.driver is not None:
+            _check_driver(v.driver, v.human, source, f"{where}.driver")
         if v.physical and not spec.mocap.system:
             raise InputError(source, "mocap.system", "a physical vehicle needs a real mocap "
                              "system (motioncapture backend, e.g. vicon)")

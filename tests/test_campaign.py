@@ -6,10 +6,14 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import msgspec
 import pytest
 
 from helpers import minicity
 from lab.campaign import Cell, cell_rules
+from lab.penetration import cav_ids, fleet
+from mainframe.scenario import load_scenario
+from minicity.errors import InputError
 
 CELL_KEYS = {"delay_ms", "loss", "burst", "links", "seeds", "summary", "stopped",
              "throughput_loss_pct", "safe", "dir"}
@@ -83,6 +87,7 @@ def test_hil_campaign_cell_with_v2i_delay_and_burst_loss(tmp_path):
     (["--loss", "1.5"], "--loss: 1.5 is outside [0, 1]"),
     (["--links", "v2v"], "--links: unknown link 'v2v'"),
     (["--burst", "0.5"], "--burst: 0.5 is outside"),
+    (["--penetration", "1,1.5"], "--penetration: 1.5 is outside [0, 1]"),
 ])
 @pytest.mark.hil
 def test_bad_grids_are_one_line_and_exit_2(tmp_path: Path, args, needle):
@@ -90,3 +95,56 @@ def test_bad_grids_are_one_line_and_exit_2(tmp_path: Path, args, needle):
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and needle in lines[0], r.stderr
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_the_cav_shares_nest_and_are_drawn_per_seed(seed: int):
+    sc = load_scenario("roundabout")
+    fleets = {share: set(cav_ids(sc, share, seed)) for share in (1.0, 0.8, 0.6, 0.4, 0.2, 0.0)}
+    assert [len(f) for f in fleets.values()] == [9, 7, 5, 4, 2, 0]  # round(share × 9)
+    assert fleets[0.2] <= fleets[0.4] <= fleets[0.6] <= fleets[0.8] <= fleets[1.0]
+    assert cav_ids(sc, 0.4, seed) == cav_ids(sc, 0.4, seed)
+    assert len({tuple(cav_ids(sc, 0.4, k)) for k in (1, 2, 3)}) > 1  # each seed its own
+
+
+def test_a_fleet_is_a_scenario_file_of_its_own(tmp_path):
+    sc = load_scenario("mixed", "two_humans")
+    mixed = fleet(sc, 0.5, 4, tmp_path)
+    assert mixed.source == str(tmp_path / "scenario.yaml") and mixed.name == "mixed"
+    humans = {v.id for v in mixed.spec.vehicles if v.human}
+    assert humans == {v.id for v in sc.spec.vehicles} - set(cav_ids(sc, 0.5, 4))
+    assert len(humans) == 3 and mixed.spec.variants == {}
+    assert [v.release_s for v in mixed.spec.vehicles] == [v.release_s for v in sc.spec.vehicles]
+
+
+def test_a_fleet_with_a_physical_car_is_refused(tmp_path):
+    sc = load_scenario("roundabout")
+    first = msgspec.structs.replace(sc.spec.vehicles[0], physical=True)
+    real = msgspec.structs.replace(sc, spec=msgspec.structs.replace(
+        sc.spec, vehicles=[first, *sc.spec.vehicles[1:]]))
+    with pytest.raises(InputError, match=r"vehicles\[0\]\.physical"):
+        fleet(real, 0.5, 1, tmp_path)
+
+
+@pytest.mark.hil
+def test_a_penetration_study_in_sim_scores_every_share(tmp_path):
+    out = tmp_path / "pen"
+    r = minicity("campaign", "mixed", "--penetration", "1,0.5", "--seeds", "2", "--mode", "sim",
+                 "--out", str(out), timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    report = json.loads((out / "campaign.json").read_text())
+    assert report["penetration"] == [1.0, 0.5] and report["seeds"] == [1, 2]
+    assert report["safe"] and report["collisions"] == 0
+    for cell in report["cells"]:
+        s = cell["summary"]
+        assert cell["delay_ms"] == 0 and cell["loss"] == 0  # no faults unless asked
+        assert s["collisions"] == 0 and s["throughput_per_min"] > 0
+        assert s["mean_travel_time_s"] > 0 and s["energy_all_mean"] > 0
+        assert len(cell["runs"]) == 2 and set(cell["cavs"]) == {"1", "2"}
+        for seed in ("1", "2"):
+            assert len(cell["cavs"][seed]) == round(cell["share"] * 6)
+            assert (out / cell["dir"] / f"seed{seed}" / "scenario.yaml").exists()
+    full, half = report["cells"]
+    assert full["summary"]["completed"] == 2 * 6 and half["summary"]["completed"] == 2 * 3
+    assert (out / "penetration.png").stat().st_size > 20_000
+    assert (out / "campaign.md").read_text().count("\n| ") == 3
