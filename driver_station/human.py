@@ -35,6 +35,7 @@ import random
 from collections import deque
 from dataclasses import dataclass, field, replace
 
+from driver_station.right_of_way import RightOfWay
 from mainframe.idm import TESTBED, IdmParams, acceleration
 from mainframe.roadmap import Path
 from vehicle_agent.car import LAB_CAR, CarParams
@@ -60,6 +61,7 @@ class HumanParams:
     view_range: float = 3.0  # [m] how far ahead a leader is looked for
     lane_half_width: float = 0.10  # [m] a car whose centre is this near the path is in the lane
     windup: float = 0.1  # [m/s] set-point lead over the perceived speed
+    gap_accept_s: float = 2.0  # [s] critical gap at a yield or stop sign (right_of_way.py)
     car: CarParams = LAB_CAR
 
     @staticmethod
@@ -119,6 +121,7 @@ class HumanDriver:
     params: HumanParams = field(default_factory=HumanParams)
     seed: int = 0
     speed: float = 0.0  # [m/s] the set-point being sent
+    right_of_way: RightOfWay | None = None  # who it gives way to (None: nobody)
     s: float | None = None  # [m] own arc length (the matching hint)
     rng: random.Random = field(init=False)
     idm: IdmParams = field(init=False)  # the params' IDM with the driver's own headway
@@ -166,6 +169,11 @@ class HumanDriver:
         if desired is not None:  # IDM's free-road term needs v0 > 0: a stop is the cap below
             idm = replace(idm, v0=max(desired, DESIRED_MIN))
         a = acceleration(v_est, gap_prog, v_lead, idm)
+        if self.right_of_way is not None:  # giving way: a stopped car at its hold point
+            front = proj.s + p.car.length - p.car.rear_overhang
+            hold = self.right_of_way.hold(own.id, front, max(0.0, own.v), others)
+            if hold is not None:
+                a = min(a, acceleration(v_est, hold, 0.0, idm))
         top = idm.v0 if desired is None else max(desired, 0.0)
         self.speed = max(0.0, min(top, self.speed + a * dt, v_est + p.windup))
         return Decision(self.speed, self._steer(t, v_est), a, leader, proj.s)

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 from driver_station.human import Decision, HumanDriver, HumanParams, Seen
 from driver_station.recorded import SpeedProfile
+from driver_station.right_of_way import RightOfWay
 from driver_station.tracks import BodyState, car_id
 from mainframe.roadmap import RoadMap
 
@@ -37,6 +38,7 @@ class ScriptedSeat:
     path: str | None = None  # None: matched from the first pose
     start_s: float | None = None  # wait for a run, drive from its epoch + this [s]
     replay: SpeedProfile | None = None  # a person's recorded speed wish, driven again
+    give_way_to: frozenset[str] = frozenset()  # the other human-driven cars' ids
     epoch_ns: int | None = None  # the run's epoch, once it started
     driver: HumanDriver | None = None
     decision: Decision | None = None
@@ -45,7 +47,12 @@ class ScriptedSeat:
 
     def __post_init__(self) -> None:
         if self.path is not None:
-            self.driver = HumanDriver(self.road.paths[self.path], self.params, self.seed)
+            self.driver = self._driver(self.path)
+
+    def _driver(self, path: str) -> HumanDriver:
+        return HumanDriver(self.road.paths[path], self.params, self.seed,
+                           right_of_way=RightOfWay(self.road, path, self.params.gap_accept_s,
+                                                   self.give_way_to))
 
     def _since(self, now_ns: int) -> float | None:
         """[s] since it started driving (None: not yet; without a start, since its first
@@ -71,7 +78,7 @@ class ScriptedSeat:
             return Seat(0.0, self._steer, False)  # blind: brake, wheel held where it was
         if self.driver is None:
             self.path, _ = self.road.match(own.x, own.y, own.yaw)
-            self.driver = HumanDriver(self.road.paths[self.path], self.params, self.seed)
+            self.driver = self._driver(self.path)
         others = [Seen(cid, b.x, b.y, b.yaw, b.v) for b in bodies
                   if b.body != self.own_body and now_ns - b.t_ns <= SEEN_MAX_AGE_NS
                   and (cid := car_id(b.body)) is not None]

@@ -373,6 +373,7 @@ def run_processes(scenario: Scenario, world: World, seed: int, mocap_cfg: Path, 
                 "--input", "script", "--headless", "--path", v.path,
                 "--seed", str(seed * 1000 + i), "--scenario", scenario.name,
                 "--start-s", f"{(cav.start_ns - world.epoch_ns) / NS:.3f}", *_driver(v),
+                *_give_way(spec.vehicles, v),
                 "--session-out", str(logs / f"session-run{k}-car{v.id}.mcap"))))
     hosted = [v for v in spec.vehicles if v not in alone]
     for j in range(0, len(hosted), per_process):
@@ -497,13 +498,21 @@ def _progress(scenario: Scenario, epoch: int, status: list[MainframeStatus],
         print(file=sys.stderr)
 
 
+def _give_way(vehicles: list[VehicleSpec], v: VehicleSpec) -> tuple[str, ...]:
+    """The other human cars, whom a scripted human gives way to (driver_station/
+    right_of_way.py)."""
+    others = [o.id for o in vehicles if o.human and o.id != v.id]
+    return ("--give-way-to", ",".join(others)) if others else ()
+
+
 def _driver(v: VehicleSpec) -> tuple[str, ...]:
     """A human car's driver model (its scenario's `driver:`) as the station's options."""
     d = v.driver
     if d is None:
         return ()
     out: list[str] = []
-    for name in ("v0", "reaction_s", "steer_delay_s", "speed_noise", "gap_noise", "replay"):
+    for name in ("v0", "reaction_s", "steer_delay_s", "speed_noise", "gap_noise",
+                 "gap_accept_s", "replay"):
         if (x := getattr(d, name)) is not None:
             out += ["--" + name.replace("_", "-"), str(x)]
     return tuple(out)

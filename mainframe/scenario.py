@@ -74,6 +74,7 @@ class DriverSpec(msgspec.Struct, forbid_unknown_fields=True, frozen=True):
     steer_delay_s: float | None = None  # [s]
     speed_noise: float | None = None  # σ_v: relative error of its own speed estimate
     gap_noise: float | None = None  # V_s: relative error of its gap estimate
+    gap_accept_s: float | None = None  # [s] critical gap at a yield or stop sign
     replay: str | None = None  # a recorded session (MCAP): the person's speed, driven again
 
 
@@ -246,9 +247,10 @@ def _replays_from(spec: ScenarioFile, base: Path) -> ScenarioFile:
     return msgspec.structs.replace(spec, vehicles=vehicles)
 
 
+# a driver model's field → (low, high, low allowed): what the station accepts
 DRIVER_RANGES = {"v0": (0.0, 1.0, False), "reaction_s": (0.0, 3.0, False),
                  "steer_delay_s": (0.0, 1.0, True), "speed_noise": (0.0, 1.0, True),
-                 "gap_noise": (0.0, 2.0, True)}  # field → (low, high, low allowed)
+                 "gap_noise": (0.0, 2.0, True), "gap_accept_s": (0.0, 10.0, True)}
 
 
 def _check_driver(d: DriverSpec, human: bool, source: str, where: str) -> None:
