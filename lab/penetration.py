@@ -5,7 +5,8 @@ traffic: how the zones do as the share of connected automated vehicles changes. 
 and a seed, round(share × n) of the scenario's n cars are CAVs and the others scripted humans
 at driver stations (driver_station/human.py), drawn from the seed: one random order of the cars
 per seed, its first k the CAVs, so a larger share keeps the smaller one's CAVs. The fleet is
-written out as a scenario file of its own, which every process of the run then loads.
+written out as a scenario file of its own, which every process of the run then loads; its
+duration is twice the scenario's, at every share alike (a run ends when every car is through).
 """
 
 from __future__ import annotations
@@ -18,6 +19,9 @@ import yaml
 
 from mainframe.scenario import Scenario, load_scenario
 from minicity.errors import InputError
+
+DURATION_FACTOR = 2.0  # a fleet's run may last this much longer than the scenario's: human
+# cars are slower through the zones and CAVs wait for them; a run still ends when all are done
 
 
 def cav_ids(scenario: Scenario, share: float, seed: int) -> list[str]:
@@ -38,7 +42,8 @@ def fleet(scenario: Scenario, share: float, seed: int, out: Path) -> Scenario:
     cavs = set(cav_ids(scenario, share, seed))
     vehicles = [msgspec.structs.replace(v, human=v.id not in cavs) for v in scenario.spec.vehicles]
     spec = msgspec.structs.replace(scenario.spec, vehicles=vehicles, variants={},
-                                   name=scenario.name)
+                                   name=scenario.name,
+                                   duration_s=DURATION_FACTOR * scenario.spec.duration_s)
     out.mkdir(parents=True, exist_ok=True)
     path = out / "scenario.yaml"
     header = (f"# {scenario.name} ({scenario.source}) with {len(cavs)} of {len(vehicles)} cars "

@@ -345,11 +345,15 @@ class CavCore:
             if d <= self.params.baseline_range:
                 self.mode = "baseline"
             return None
-        if self.mode == "release" and self._leader_too_close(others):
-            self.mode = "cruise"  # off the run-up's schedule: follow it, plan from where it is
-            self._v_cmd = self.v
-            return self._speed_ref(acceleration(self._v_cmd, *others.leader(self), self.idm),
-                                   0.0)
+        if self._leader_too_close(others):
+            # off the run-up's schedule, no plan asked for: a plan's run-up would drive at
+            # the car ahead — follow it, and plan from where it is once it has moved on
+            if self.mode == "release":
+                self.mode = "cruise"
+                self._v_cmd = self.v
+                return self._speed_ref(acceleration(self._v_cmd, *others.leader(self),
+                                                    self.idm), 0.0)
+            return None
         if d > self.params.plan_ahead_m:
             return None
         if self.mode == "release" and self.release_ns > now_ns:
@@ -374,9 +378,15 @@ class CavCore:
         return Ref("trajectory", self.path_id, s0=self.s + v * lag, t0_ns=now_ns, tf_ns=t0,
                    b=(v0 - v) / (2.0 * span), c=v)
 
-    def _query(self, t0_ns: int, v0: float) -> PlanQuery:
+    def _query(self, t0_ns: int, v0: float, s0: float = 0.0) -> PlanQuery:
+        """A query, with where the car is now (its last pose): lane order against the human
+        cars around it."""
+        seen = None
+        if self.zone is not None and self.pose_ns:
+            seen = ((self.pose_ns - self.epoch_ns) / NS, self.path.delta(self.zone.entry,
+                                                                         self.front))
         return PlanQuery(self.id, self.path_id, (t0_ns - self.epoch_ns) / NS, v0,
-                         self.params.length)
+                         self.params.length, s0, seen)
 
     def _plan_ref(self, z: ZoneOnPath, answer: PlanAnswer) -> Ref:
         """The plan as a rear-axle reference: the planner's p is the front bumper's."""
@@ -482,6 +492,9 @@ class CavCore:
         others.exit(z.zone, self.id)
         self.plan = self._queued = None
         d = self.ahead(z.entry)
+        if not self._entered and d > 0.0 and self._leader_too_close(others):
+            self.mode, self._v_cmd = "cruise", self.v  # behind a stopped car: follow it first
+            return self._speed_ref(acceleration(self._v_cmd, *others.leader(self), self.idm), dt)
         if not self._entered and d > 0.0:
             v0 = min(max(self.v, self.params.vmin), self.params.vmax)
             t0 = now_ns + int(d / max(self.v, 0.05) * NS)
@@ -516,9 +529,7 @@ class CavCore:
                for c in self.road.zones[z.zone].conflicts_of(self.path_id)):
             return None
         t0 = now_ns + int(span * NS)
-        query = PlanQuery(self.id, self.path_id, (t0 - self.epoch_ns) / NS, v0,
-                          self.params.length, s0)
-        answer, us = others.plan(z.zone, query)
+        answer, us = others.plan(z.zone, self._query(t0, v0, s0))
         if not answer.feasible:
             return None
         self.events.append(Event("plan", self.id, z.zone, now_ns, v0, answer, us))

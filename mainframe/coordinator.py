@@ -42,7 +42,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, replace
 
 from mainframe.feasibility import Limits
@@ -74,6 +74,8 @@ class PlanQuery:
     v0: float  # [m/s] entry speed (or speed at t0)
     length: float = CAR_LENGTH  # [m]
     s0: float = 0.0  # [m] front bumper from the zone entry at t0
+    seen: tuple[float, float] | None = None  # (t [s], front s [m]) where it is now: which
+    # uncontrolled cars are ahead of it in its lane (None: from t0 back at v0)
 
 
 @dataclass(frozen=True, slots=True)
@@ -235,17 +237,21 @@ class Coordinator:
         out = []
         for held in self._held.values():
             traj = held.trajectory
-            variants = self._reservations(held.vehicle, held.path, traj.t0, traj.c, traj.d)
+            variants = self._reservations(held.vehicle, held.path, traj.t0, traj.c, traj.d,
+                                          front_at=lambda t, traj=traj: _at(traj, t))
             if not any(all(reservation_slack(traj, r.p_i, r.t_from, r.t_to, self.safety) >= 0.0
                            for r, _ in variant) for variant in variants):
                 out.append(held.vehicle)
         return out
 
     def _reservations(self, vehicle: str, path: str, t0: float, v0: float, s0: float = 0.0,
-                      margin: float = 0.0) -> list[list[tuple[ReservationConstraint, str]]]:
+                      margin: float = 0.0, front_at: Callable[[float], float] | None = None,
+                      ) -> list[list[tuple[ReservationConstraint, str]]]:
         """The reservations a plan of `vehicle` on `path` from s0 at t0 with v0 must keep, one
         list per combination of the ways past the merges with occupants (see module doc);
-        each latest departure `margin` [s] later. Points at or behind s0 are passed."""
+        each latest departure `margin` [s] later. Points at or behind s0 are passed.
+        `front_at(t)`: where its front is at t, to tell the occupants ahead of it in its lane
+        (default: from s0 at t0 back at v0)."""
         fixed: list[tuple[ReservationConstraint, str]] = []
         choices: list[tuple[list[tuple[ReservationConstraint, str]], ...]] = []
         S = self.zone.paths[path].length  # noqa: N806 — the paper's symbol
@@ -254,7 +260,7 @@ class Coordinator:
             if occ.vehicle == vehicle:
                 continue
             env = self.envelope
-            s_now = s0 - max(0.0, t0 - occ.t) * v0  # i's front at the occupant's time
+            s_now = front_at(occ.t) if front_at else s0 - max(0.0, t0 - occ.t) * v0
             lane = self._lane_end(path, occ.path)
             if lane is not None and occ.s - self._offset(path, occ.path) > s_now:
                 if lane > s0:  # ahead in i's lane: only ever after it
@@ -327,8 +333,10 @@ class Coordinator:
         with its constraint labels as vehicle@node names."""
         request, names = self.request(query)
         out = []
+        seen = query.seen
+        front_at = (lambda t: seen[1]) if seen is not None else None  # mocap: 10 ms apart
         for variant in self._reservations(query.vehicle, query.path, query.t0, query.v0,
-                                          query.s0, self.margin_s):
+                                          query.s0, self.margin_s, front_at):
             labels = dict(names)
             labels.update({f"reserved:{k}": label for k, (_, label) in enumerate(variant)})
             out.append((replace(request, reserved=tuple(r for r, _ in variant)), labels))

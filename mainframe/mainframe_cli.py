@@ -204,9 +204,12 @@ class Mainframe:
             return PlanAnswerMsg(q.vehicle, q.path, False, q.t0_ns, 0, 0, 0, 0, 0, "s0",
                                  f"s0 = {q.s0} m is past the exit of zone {zone} "
                                  f"({length_s:.3f} m on {q.path})")
+        seen = None
+        if q.seen_ns is not None and q.seen_s is not None:
+            seen = ((q.seen_ns - world.epoch_ns) / NS, q.seen_s)
         answer, us = world.plan(zone, PlanQuery(q.vehicle, q.path,
                                                 (q.t0_ns - world.epoch_ns) / NS, q.v0, q.length,
-                                                q.s0))
+                                                q.s0, seen))
         with self.lock:
             self.plans += 1
         return answer_message(answer, world.epoch_ns, us)
@@ -215,8 +218,11 @@ class Mainframe:
         """A CAV asks its zone's coordinator through the link, as a CAV's own computer would."""
         assert self.world is not None
         epoch = self.world.epoch_ns
+        seen = query.seen
         msg = PlanQueryMsg(query.vehicle, query.path, epoch + round(query.t0 * NS), query.v0,
-                           query.length, query.s0)
+                           query.length, query.s0,
+                           None if seen is None else epoch + round(seen[0] * NS),
+                           None if seen is None else seen[1])
         try:
             a = self.link.request_one(PLAN, msg, timeout_s=0.5, zone=zone)
         except LinkError as exc:

@@ -31,6 +31,7 @@ LANE_HALF_WIDTH = 0.06  # [m] a car this close to a path is in its lane
 LOOK_AHEAD = 3.0  # [m] leaders further than this do not matter to IDM at these speeds
 REAR_OVERHANG = 0.0125  # [m] rear axle → rear bumper
 HORIZON_M = 2.0  # [m] a human car is an occupant of a zone from this far before its entry
+HUMAN_MARGIN_M = 0.03  # [m] a CAV following a human car keeps this much more than IDM's s0
 HOLD_BACK_M = 0.3  # [m] a yielding CAV stops this far (+ γ) short of a conflict point, and
 # γ short of where its path comes within CLEARANCE of the other (side by side at a merge)
 
@@ -245,9 +246,14 @@ class World:
         return other is not None and self.leader_car(other)[1] is cav
 
     def leader(self, cav: CavCore) -> tuple[float, float]:
-        """(net gap [m], leader speed [m/s]) of the nearest car ahead in `cav`'s lane."""
+        """(net gap [m], leader speed [m/s]) of the nearest car ahead in `cav`'s lane; behind
+        a human-driven car `HUMAN_MARGIN_M` less, for it may brake at any time."""
         gap, lead = self.leader_car(cav)
-        return gap, lead.v if lead is not None else 0.0
+        if lead is None:
+            return gap, 0.0
+        if lead.mode == "human":
+            gap = max(0.0, gap - HUMAN_MARGIN_M)
+        return gap, lead.v
 
     def leader_car(self, cav: CavCore) -> tuple[float, CavCore | None]:
         """(net gap [m], the car) of the nearest car ahead in `cav`'s lane (inf, None)."""

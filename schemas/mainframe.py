@@ -19,6 +19,8 @@ class PlanQueryMsg(msgspec.Struct):
     v0: NonNeg  # [m/s]
     length: NonNeg = 0.1  # [m]
     s0: NonNeg = 0.0  # [m] front bumper from the zone entry at t0
+    seen_ns: TimeNs | None = None  # where the car is now: when …
+    seen_s: Real | None = None  # [m] … its front bumper was here, from the zone entry
 
 
 class PlanAnswerMsg(msgspec.Struct):

@@ -67,6 +67,21 @@ def test_a_run_up_behind_a_stopped_car_turns_to_following_it(world: World):
     assert ref.accel < 0.0  # braking for it
 
 
+def test_no_plan_is_asked_for_behind_a_car_stopped_at_the_entry(world: World):
+    """A plan's run-up to the entry would drive at the car standing there: it follows it."""
+    lead, me = world.cavs["1"], world.cavs["2"]
+    me.zone = lead.zone = me.zones()[0]
+    me.mode, me._v_cmd = "cruise", 0.2
+    entry_rear = me.zone.entry - me.params.front_offset
+    _put(lead, entry_rear - 0.05, 0.0, 6.0)
+    _put(me, entry_rear - 0.3, 0.2, 6.0)  # within plan_ahead_m of the entry, 0.15 m behind
+    asked = []
+    others = world.others(plan=lambda zone, q: asked.append(q) or world.plan(zone, q))
+    ref = me.step(6 * NS, others)
+    assert asked == [] and me.mode == "cruise"
+    assert ref is not None and ref.kind == "speed" and ref.accel < 0.0
+
+
 def test_a_car_off_its_plan_leaves_it(world: World):
     me = world.cavs["1"]
     z = me.zones()[0]

@@ -7,7 +7,7 @@ import pytest
 from mainframe.cav import NS, CavCore
 from mainframe.coordinator import PlanQuery
 from mainframe.scenario import load_scenario
-from mainframe.world import HOLD_BACK_M, World
+from mainframe.world import HOLD_BACK_M, HUMAN_MARGIN_M, World
 from vehicle_agent.bodies import body_gap, corners
 
 ZONE = "roundabout"
@@ -119,3 +119,13 @@ def test_cars_held_for_a_shallow_merge_stand_clear_of_each_other(world: World):
     old = standing((merge.s_i - gamma - HOLD_BACK_M, merge.s_j - gamma - HOLD_BACK_M))
     new = standing((merge.near_i - gamma, merge.near_j - gamma))
     assert old < 0.02 < 0.05 < new, (old, new)
+
+
+def test_a_cav_keeps_a_margin_behind_a_human_car(world: World):
+    human, cav = world.cavs["4"], world.cavs["5"]  # both on P3, 5 behind the human
+    _put(human, 1.0, 0.3, 3.0)
+    _put(cav, 0.6, 0.3, 3.0)
+    gap, v = world.leader(cav)
+    body_gap_now = 1.0 - 0.6 - cav.params.length  # fronts 0.4 m apart, less its length
+    assert gap == pytest.approx(body_gap_now - HUMAN_MARGIN_M, abs=0.01) and v == pytest.approx(
+        0.3, abs=0.01)
