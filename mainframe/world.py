@@ -235,9 +235,32 @@ class World:
             mine_to = me.t + latest(con.s_i + me.length + sf.gamma - me.s, me.v, env)
             for o in rivals:
                 win = window(o, con.s_j, env, sf) if o.path == con.path_j else None
-                if win is not None and win[0] <= mine_to:
+                if win is not None and win[0] <= mine_to and not self._held_back(
+                        o.vehicle, cav, zone, con.s_j):
                     return z.paths[cav.path_id].entry_s + stop_at
         return None
+
+    def _held_back(self, vehicle: str, cav: CavCore, zone: str, s_point: float) -> bool:
+        """Whether `vehicle` is queued in its lane behind a yielding CAV that gives way to
+        `cav` (or behind `cav` itself), still short of the point: it cannot come first.
+        Without this a yielder holds for a human stuck behind a CAV that holds for it."""
+        me = (cav.yield_since_ns, cav.id)
+        seen: set[str] = set()
+        car = self.cavs.get(vehicle)
+        while car is not None and car.id not in seen:
+            seen.add(car.id)
+            lead = self.leader_car(car)[1]
+            if lead is None:
+                return False
+            if lead is cav:
+                return True
+            if lead.mode == "yield" and (lead.yield_since_ns, lead.id) > me:
+                occ = self.occupant(lead, zone)
+                return occ is not None and occ.s < s_point
+            if lead.mode != "human":
+                return False
+            car = lead
+        return False
 
     def _queued_behind(self, vehicle: str, cav: CavCore) -> bool:
         """Whether `vehicle` follows `cav` in its lane: it can reach no point ahead of `cav`

@@ -129,3 +129,20 @@ def test_a_cav_keeps_a_margin_behind_a_human_car(world: World):
     body_gap_now = 1.0 - 0.6 - cav.params.length  # fronts 0.4 m apart, less its length
     assert gap == pytest.approx(body_gap_now - HUMAN_MARGIN_M, abs=0.01) and v == pytest.approx(
         0.3, abs=0.01)
+
+
+def test_a_yielder_does_not_hold_for_a_human_stuck_behind_a_cav_that_holds_for_it():
+    """Seen in a penetration study: CAV 1 on P2 held for the human on P1 at n1, the human
+    waited behind CAV 7, and CAV 7 held for CAV 1, which had begun to yield first."""
+    world = World(load_scenario("mixed", "two_humans"), epoch_ns=0)
+    first, later, human = world.cavs["1"], world.cavs["7"], world.cavs["8"]
+    n1 = next(c for c in world.scenario.road.zones[ZONE].conflicts_of("P2") if c.node == "n1")
+    for cav, when in ((first, 1 * NS), (later, 2 * NS)):
+        cav.mode, cav.zone, cav._entered, cav.yield_since_ns = "yield", cav.zones()[0], True, when
+    _put(first, n1.s_i - HOLD_BACK_M - 0.1, 0.0, 5.0)  # standing short of n1 on P2
+    _put(later, n1.s_j - HOLD_BACK_M - 0.1, 0.0, 5.0)  # and on P1
+    _put(human, n1.s_j - HOLD_BACK_M - 0.3, 0.0, 5.0)  # queued behind CAV 7
+    for car in (first, later, human):
+        world.occupy(ZONE, car) if car is not human else world.track(human)
+    assert world.hold(ZONE, later) is not None  # 7 gives way to 1, which yielded first
+    assert world.hold(ZONE, first) is None  # the human cannot come before 7: 1 goes
