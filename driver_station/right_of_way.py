@@ -5,12 +5,14 @@ the cars coming to them on the other path. A car already in the point is always 
 Among the cars coming, the driver gives way to the other human-driven ones (`among`): on a
 path with a yield or stop sign to one on a priority path unless it is at least `gap_s` behind
 them at the point (gap acceptance: a minor-road driver's critical gap), anywhere else to the
-first to arrive (ties: the lower car id). The CAVs are not given way to: the coordinators
-plan them around the human cars' possible occupancy (mainframe/occupancy.py) — the humans
-have priority — and a driver who waited for them would break those plans. Giving way means
-stopping short of the point — of where the paths come within a car's width, at a shallow
-merge — unless that is too late at the driver's comfortable braking: then they go on.
-Arrival times are distance over speed, a crawl at least. Pure.
+first to arrive (ties: the lower car id) — but not to one standing short of the point: it
+waits, for the driver perhaps, or behind a car that does (two drivers standing at a crossing
+both pull away, and the rules above pick one once both move). The CAVs are not given way to:
+the coordinators plan them around the human cars' possible occupancy (mainframe/
+occupancy.py) — the humans have priority — and a driver who waited for them would break
+those plans. Giving way means stopping short of the point — of where the paths come within a
+car's width, at a shallow merge — unless that is too late at the driver's comfortable
+braking: then they go on. Arrival times are distance over speed, a crawl at least. Pure.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from vehicle_agent.car import LAB_CAR
 HOLD_BACK_M = 0.2  # [m] a driver giving way stops their front this far short of the point
 LOOK_M = 2.5  # [m] points this far ahead are watched, and cars this far before theirs
 CRAWL = 0.1  # [m/s] arrival times are taken at least at this speed
+STANDING = 0.02  # [m/s] a car this slow short of the point is waiting there, not coming
 BRAKE = 0.45  # [m/s²] the driver's comfortable braking (IDM's b): stoppable or committed
 LANE_HALF_WIDTH = 0.1  # [m] a car whose centre is this near the other path is on it
 FRONT = LAB_CAR.length - LAB_CAR.rear_overhang  # [m] rear axle → front bumper
@@ -111,6 +114,8 @@ class RightOfWay:
             return -d_o < LAB_CAR.length + 0.07  # in the point now (its rear not yet past)
         if o.id not in self.among:
             return False  # a CAV: it keeps clear of the driver
+        if o.v < STANDING:
+            return False  # standing short of the point: waiting (for the driver, perhaps)
         t_o = d_o / max(o.v, CRAWL)
         if p.minor:
             return t_o < t_me + self.gap_s

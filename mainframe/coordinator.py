@@ -438,7 +438,10 @@ class Coordinator:
 
     def _closes_on(self, query: PlanQuery, traj: Trajectory) -> str:
         """The first held plan behind the new plan in its lane that the plan would close on
-        ('' if none): rear-end safety of each with the new plan as its leader."""
+        ('' if none): rear-end safety of each with the new plan as its leader. An entering
+        CAV has none (one would be out of FCFS order)."""
+        if not query.s0:
+            return ""
         _, followers = self._request(query)
         for f in followers:
             end = traj.time_at(f.until) if f.until is not None else math.inf

@@ -61,3 +61,10 @@ def test_too_late_to_stop_it_goes_on():
     other = _at("P2", _n3("P2") - 0.5, 0.4, "2")
     assert me.hold("4", front, 0.5, [other]) is None
     assert me.hold("4", front, 0.1, [other]) is not None  # slow: it stops
+
+
+def test_a_human_standing_short_of_the_point_is_not_waited_for():
+    me = RightOfWay(ROAD, "P3", gap_s=2.0, among=frozenset({"2"}))
+    at = _n3("P3") - 1.0
+    standing = _at("P2", _n3("P2") - 0.6, 0.0, "2")  # queued behind a CAV, say
+    assert me.hold("4", _front("P3", at), 0.4, [standing]) is None
