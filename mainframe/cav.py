@@ -525,8 +525,9 @@ class CavCore:
         s0 = into + v * lag + 0.5 * (v + v0) * span
         if into < 0.0 or s0 >= z.length - REPLAN_REST_M:
             return None
-        if any(into < (c.s_i if c.near_i is None else min(c.near_i, c.s_i)) <= s0
-               for c in self.road.zones[z.zone].conflicts_of(self.path_id)):
+        if any(x is not None and into < x <= s0
+               for c in self.road.zones[z.zone].conflicts_of(self.path_id)
+               for x in (c.s_i, c.near_i)):
             return None
         t0 = now_ns + int(span * NS)
         answer, us = others.plan(z.zone, self._query(t0, v0, s0))

@@ -244,7 +244,7 @@ class World:
         """Whether `vehicle` is queued in its lane behind a yielding CAV that gives way to
         `cav` (or behind `cav` itself), still short of the point: it cannot come first.
         Without this a yielder holds for a human stuck behind a CAV that holds for it."""
-        me = (cav.yield_since_ns, cav.id)
+        me = (self._yield_priority(cav), cav.id)
         seen: set[str] = set()
         car = self.cavs.get(vehicle)
         while car is not None and car.id not in seen:
@@ -254,7 +254,7 @@ class World:
                 return False
             if lead is cav:
                 return True
-            if lead.mode == "yield" and (lead.yield_since_ns, lead.id) > me:
+            if lead.mode == "yield" and (self._yield_priority(lead), lead.id) > me:
                 occ = self.occupant(lead, zone)
                 return occ is not None and occ.s < s_point
             if lead.mode != "human":
