@@ -87,7 +87,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
                    help="relative error V_s of its gap estimate (default 0.1)")
     g.add_argument("--gap-accept-s", type=Real(0, 10),
                    help="critical gap [s] at a yield or stop sign (default 2)")
-    g.add_argument("--give-way-to", metavar="CARS", default="",
+    g.add_argument("--give-way-to", metavar="CARS",
                    help="the other human-driven cars, comma-separated: given way to at "
                         "conflict points (driver_station/right_of_way.py)")
     g.add_argument("--replay", metavar="SESSION.mcap",
@@ -112,7 +112,7 @@ def _check_args(args: argparse.Namespace) -> None:
     if args.virtual_joystick and args.input != "joystick":
         raise bad("--virtual-joystick", "needs --input joystick")
     script_only = ("path", "v0", "reaction_s", "steer_delay_s", "speed_noise", "gap_noise",
-                   "gap_accept_s", "replay", "start_s")
+                   "gap_accept_s", "give_way_to", "replay", "start_s")
     if args.input != "script":
         for name in script_only:
             if getattr(args, name) is not None:
@@ -150,7 +150,7 @@ def _script(args: argparse.Namespace, road: RoadMap) -> ScriptedSeat | None:
     if args.v0 is not None:
         fixed["idm"] = IdmParams(v0=args.v0)
     replay = load_profile(args.replay) if args.replay else None
-    among = frozenset(c.strip() for c in args.give_way_to.split(",") if c.strip())
+    among = frozenset(c.strip() for c in (args.give_way_to or "").split(",") if c.strip())
     return ScriptedSeat(road, HumanParams.draw(args.seed, **fixed), args.seed,
                         args.body or f"car{args.car}", args.path, args.start_s, replay=replay,
                         give_way_to=among)
