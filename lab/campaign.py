@@ -274,8 +274,10 @@ def share_table(report: dict[str, Any]) -> str:
 
     head = [f"# {report['scenario']} penetration study ({report['mode']}; seeds "
             f"{report['seeds']}; every vehicle's passes)", "",
+            "Throughput, travel time, delay and energy are the seeds' means; collisions, stops "
+            "and CAVs through their sums; min gap and CAV vmin the least.", "",
             "| CAV share | delay ms | loss | collisions | min gap m | throughput /min | "
-            "mean travel s | mean delay s | stops | J m²/s³ | CAV vmin m/s | completed |",
+            "mean travel s | mean delay s | stops | J m²/s³ | CAV vmin m/s | CAVs through |",
             "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     rows = []
     for e in report["cells"]:

@@ -57,33 +57,34 @@ def heat_maps(report: dict[str, Any], out: Path) -> list[Path]:
     return files
 
 
-SHARE_PANELS = (  # metric, title: each against the CAV share
-    ("throughput_per_min", "throughput [passes/min]"),
-    ("mean_travel_time_s", "mean travel time [s]"),
-    ("stops_all", "stops in zones"),
-    ("energy_all_mean", "energy J per pass [m²/s³]"),
-    ("min_gap_m", "min gap [m]"),
-    ("collisions", "collisions"),
+SHARE_PANELS = (  # metric, title, how the seeds make the line: each against the CAV share
+    ("throughput_per_min", "throughput [passes/min]", "mean"),
+    ("mean_travel_time_s", "mean travel time [s]", "mean"),
+    ("stops_all", "stops in zones per run", "mean"),
+    ("energy_all_mean", "energy J per pass [m²/s³]", "mean"),
+    ("min_gap_m", "min gap [m], least of the seeds", "min"),
+    ("collisions", "collisions, all seeds", "sum"),
 )
+_OF_SEEDS = {"mean": lambda v: sum(v) / len(v), "min": min, "sum": sum}
 
 
 def share_plot(report: dict[str, Any], out: Path) -> Path:
-    """penetration.png: each metric against the CAV share, one line per fault cell, every
-    seed's value as a dot behind its mean."""
+    """penetration.png: each metric against the CAV share, one line per fault cell (the
+    seeds' mean, least or sum, as titled), every seed's value a dot."""
     cells = report["cells"]
     faults = sorted({(c["delay_ms"], c["loss"], c["burst"]) for c in cells})
     fig, axes = plt.subplots(2, 3, figsize=(12.5, 6.6), squeeze=False)
-    for ax, (key, title) in zip(axes.flat, SHARE_PANELS, strict=True):
+    for ax, (key, title, how) in zip(axes.flat, SHARE_PANELS, strict=True):
         for delay, loss, burst in faults:
             mine = sorted((c for c in cells if (c["delay_ms"], c["loss"], c["burst"])
                            == (delay, loss, burst)), key=lambda c: c["share"])
             label = "no faults" if delay == loss == 0 else f"{delay:g} ms, loss {loss:g}"
-            xs = [c["share"] for c in mine if c["summary"].get(key) is not None]
-            ys = [c["summary"][key] for c in mine if c["summary"].get(key) is not None]
-            line = ax.plot(xs, ys, "o-", label=label)[0]
-            for c in mine:
-                runs = [r.get(key) for r in c.get("runs", []) if r.get(key) is not None]
-                ax.scatter([c["share"]] * len(runs), runs, s=10, alpha=0.35,
+            runs = {c["share"]: [r[key] for r in c["runs"] if r.get(key) is not None]
+                    for c in mine}
+            xs = [x for x, v in runs.items() if v]
+            line = ax.plot(xs, [_OF_SEEDS[how](runs[x]) for x in xs], "o-", label=label)[0]
+            for x in xs:
+                ax.scatter([x] * len(runs[x]), runs[x], s=10, alpha=0.35,
                            color=line.get_color())
         ax.set_title(title, fontsize=10)
         ax.set_xlabel("CAV share")
@@ -94,8 +95,8 @@ def share_plot(report: dict[str, Any], out: Path) -> Path:
             ax.yaxis.get_major_locator().set_params(integer=True)
     if len(faults) > 1:
         axes[0][0].legend(fontsize=8)
-    fig.suptitle(f"{report['scenario']}: CAV share ({report['mode']}, seeds "
-                 f"{report['seeds']}; mean of the seeds, each seed a dot)")
+    fig.suptitle(f"{report['scenario']}: every vehicle against the CAV share "
+                 f"({report['mode']}, seeds {report['seeds']}; each seed a dot)")
     fig.tight_layout()
     path = out / "penetration.png"
     fig.savefig(path, dpi=120)
