@@ -157,6 +157,7 @@ class CavParams:
     step_s: float = 0.019  # [s] the mode machine at 50 Hz: every other pose at 100 Hz
     retry_s: float = 0.5  # [s] between plan attempts in fallback
     replan_s: float = 0.25  # [s] between plan attempts from inside the zone while yielding
+    improve_s: float = 1.0  # [s] between asks for a faster plan while one waits for a human
 
 
 @dataclass(slots=True)
@@ -198,6 +199,8 @@ class CavCore:
     gone_ns: int = 0  # set from another thread: when its agent's token went
     yield_since_ns: int = 0  # when it began to yield: earlier yielders have priority
     _next_replan_ns: int = 0
+    _next_improve_ns: int = 0
+    _answer: PlanAnswer | None = None  # the plan in force, as the coordinator gave it
     _sent_ns: int = 0
 
     @property
@@ -388,6 +391,12 @@ class CavCore:
         return PlanQuery(self.id, self.path_id, (t0_ns - self.epoch_ns) / NS, v0,
                          self.params.length, s0, seen)
 
+    def _adopt(self, z: ZoneOnPath, answer: PlanAnswer) -> Ref:
+        """The coordinator's plan as the car's, kept as the answer too (`_improve`)."""
+        self._answer = answer
+        self._next_improve_ns = 0
+        return self._plan_ref(z, answer)
+
     def _plan_ref(self, z: ZoneOnPath, answer: PlanAnswer) -> Ref:
         """The plan as a rear-axle reference: the planner's p is the front bumper's."""
         s0 = self.path.wrap(z.entry - self.params.front_offset)
@@ -408,7 +417,7 @@ class CavCore:
             self.events.append(Event("plan", self.id, z.zone, now_ns, v0, answer, us))
             self.mode = "zone"
             self._entered = False
-            self.plan = self._plan_ref(z, answer)
+            self.plan = self._adopt(z, answer)
             if hold and self.plan.t0_ns > now_ns:
                 self._queued = self.plan
                 return None
@@ -449,7 +458,39 @@ class CavCore:
             self.events.append(Event("entry", self.id, z.zone, now_ns, self.v))
         if self._entered and self.ahead(z.entry + z.length) <= 0.0:
             return self._exit(now_ns, others)
+        if self._entered and self._queued is None:
+            self._improve(now_ns, others)
         return None
+
+    def _improve(self, now_ns: int, others: Others) -> None:
+        """A plan that waits out a human car's possible occupancy (its binding a reservation)
+        is asked for again every `improve_s` from where the plan has the car `REPLAN_LEAD_S`
+        on: the human may have gone by sooner than it might have. The car keeps its plan to
+        there, then takes the new one (the minimal T from that state, of which the old plan's
+        rest is a candidate); the coordinator keeps the old plan if another was planned
+        against it or there is none. Not over a conflict point in those `REPLAN_LEAD_S`."""
+        ans, z, p = self._answer, self.zone, self.params
+        if ans is None or z is None or not ans.binding.startswith("reserved:") \
+                or now_ns < self._next_improve_ns:
+            return
+        self._next_improve_ns = now_ns + int(p.improve_s * NS)
+        t0_ns = now_ns + int(REPLAN_LEAD_S * NS)
+        t0 = (t0_ns - self.epoch_ns) / NS
+        if t0 >= ans.tf - p.improve_s:
+            return
+        tau = t0 - ans.t0
+        s0 = ((ans.a * tau + ans.b) * tau + ans.c) * tau + ans.d
+        v0 = (3.0 * ans.a * tau + 2.0 * ans.b) * tau + ans.c
+        into = self.path.delta(z.entry, self.front)
+        if not p.vmin <= v0 <= p.vmax or any(
+                x is not None and into < x <= s0 + self.idm.s0
+                for c in self.road.zones[z.zone].conflicts_of(self.path_id)
+                for x in (c.s_i, c.near_i)):
+            return
+        answer, us = others.plan(z.zone, self._query(t0_ns, v0, s0))
+        if answer.feasible:  # the coordinator holds it in place of the old one
+            self.events.append(Event("plan", self.id, z.zone, now_ns, v0, answer, us))
+            self._queued = self.plan = self._adopt(z, answer)
 
     def _exit(self, now_ns: int, others: Others) -> Ref | None:
         z = self.zone
@@ -535,7 +576,7 @@ class CavCore:
             return None
         self.events.append(Event("plan", self.id, z.zone, now_ns, v0, answer, us))
         self.mode = "zone"
-        self._queued = self.plan = self._plan_ref(z, answer)
+        self._queued = self.plan = self._adopt(z, answer)
         return self._run_up(now_ns, t0, v, v0, lag)
 
     def _yield(self, now_ns: int, others: Others, dt: float) -> Ref | None:
@@ -583,7 +624,7 @@ class CavCore:
         self.mode = "zone"
         self._entered = False
         self.entry_speed = v_entry
-        self._queued = self.plan = self._plan_ref(z, answer)
+        self._queued = self.plan = self._adopt(z, answer)
         return self._release_ref(self.s, t_start, t0)
 
     def _cruise(self, now_ns: int, others: Others, dt: float) -> Ref | None:

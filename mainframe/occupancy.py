@@ -16,7 +16,7 @@ Pure: times in seconds on the coordinators' run-local clock, distances zone-loca
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from mainframe.planning import CAR_LENGTH
 from mainframe.safety import Safety
@@ -49,6 +49,8 @@ class Occupant:
     length: float = CAR_LENGTH  # [m]
     since: float = 0.0  # [s] when it became uncontrolled: earlier ones have priority
     human: bool = True
+    v_floor: float | None = None  # [m/s] the speed it keeps, if less than the envelope's (it
+    # follows a car that may go slower)
 
 
 def earliest(d: float, v: float, env: Envelope) -> float:
@@ -85,4 +87,6 @@ def window(occ: Occupant, s_point: float, env: Envelope, safety: Safety
     if d_to <= 0.0:
         return None
     d_from = s_point - (safety.gamma + safety.rho * env.vmax) - occ.s
-    return occ.t + earliest(d_from, occ.v, env), occ.t + latest(d_to, occ.v, env)
+    slow = env if occ.v_floor is None or occ.v_floor >= env.v_floor else replace(
+        env, v_floor=occ.v_floor)
+    return occ.t + earliest(d_from, occ.v, env), occ.t + latest(d_to, occ.v, slow)

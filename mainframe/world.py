@@ -31,6 +31,7 @@ LANE_HALF_WIDTH = 0.06  # [m] a car this close to a path is in its lane
 LOOK_AHEAD = 3.0  # [m] leaders further than this do not matter to IDM at these speeds
 REAR_OVERHANG = 0.0125  # [m] rear axle → rear bumper
 HORIZON_M = 2.0  # [m] a human car is an occupant of a zone from this far before its entry
+FOLLOW_M = 1.5  # [m] a human car this close behind a CAV goes no faster than it can
 HUMAN_MARGIN_M = 0.03  # [m] a CAV following a human car keeps this much more than IDM's s0
 HOLD_BACK_M = 0.3  # [m] a yielding CAV stops this far (+ γ) short of a conflict point, and
 # γ short of where its path comes within CLEARANCE of the other (side by side at a merge)
@@ -117,9 +118,14 @@ class World:
             return None
         uncontrolled = cav.mode in ("human", "failed")
         since = 0.0 if uncontrolled else self._yield_priority(cav)
+        floor = None
+        if cav.mode == "human":  # behind a CAV it may keep no more than the CAV's vmin
+            gap, lead = self.leader_car(cav)
+            if lead is not None and lead.mode not in ("human", "failed") and gap < FOLLOW_M:
+                floor = lead.params.vmin
         return Occupant(cav.id, cav.path_id, s, max(cav.v, 0.0),
                         (cav.pose_ns - self.epoch_ns) / NS, cav.params.length, since,
-                        human=uncontrolled)
+                        human=uncontrolled, v_floor=floor)
 
     def _yield_priority(self, cav: CavCore) -> float:
         """[s] when `cav` began to yield — or, if earlier, when a yielder queued behind it in

@@ -146,3 +146,26 @@ def test_a_yielder_does_not_hold_for_a_human_stuck_behind_a_cav_that_holds_for_i
         world.occupy(ZONE, car) if car is not human else world.track(human)
     assert world.hold(ZONE, later) is not None  # 7 gives way to 1, which yielded first
     assert world.hold(ZONE, first) is None  # the human cannot come before 7: 1 goes
+
+
+def test_a_plan_that_waits_for_a_human_is_made_faster_once_the_human_has_gone(world: World):
+    human, cav = world.cavs["4"], world.cavs["1"]
+    _put(human, 1.0, 0.3, 0.5)  # on P3: its latest at the merge binds car 1
+    world.track(human)
+    cav.zone = cav.zones()[0]
+    old, _ = world.plan(ZONE, cav._query(int(1.0 * NS), 0.4))
+    assert old.feasible and old.binding.startswith("reserved:4")
+    cav.mode, cav._entered = "zone", True
+    cav.plan = cav._adopt(cav.zone, old)
+    t = 4.0
+    tau = t - old.t0
+    _put(cav, ((old.a * tau + old.b) * tau + old.c) * tau, 0.3, t)
+    _put(human, 5.5, 0.5, t)  # gone: past the zone sooner than it might have been
+    world.track(human)
+    assert world.coordinators[ZONE].occupants == ()
+    cav.step(int(t * NS), world.others())
+    new = cav._answer
+    assert new is not None and new is not old and new.tf < old.tf - 1.0
+    assert cav._queued is not None and cav._queued.t0_ns > int(t * NS)  # from its plan's state
+    (held,) = world.coordinators[ZONE].held
+    assert held.trajectory.tf == new.tf

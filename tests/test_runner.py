@@ -174,3 +174,19 @@ def test_mixed_traffic_with_a_scripted_human_over_three_seeds(tmp_path):
     assert {v["id"] for v in res["vehicles"]} == {"1", "2", "5", "7", "8"}  # the CAVs
     sessions = sorted((tmp_path / "logs").glob("session-run*-car*.mcap"))
     assert [p.name for p in sessions] == [f"session-run{k}-car4.mcap" for k in (1, 2, 3)]
+
+
+def test_two_humans_every_cav_completes_its_pass(tmp_path):
+    """Issue 24: with a human crossing P2 twice a lap the CAVs yielded and never got through.
+    Planned again from inside the zone, every CAV completes, keeps moving, and no CAV's move
+    brings it within the safety gap γ of a human car. Three seeds in sim (hil: one, in
+    test_sim_vs_hil.py)."""
+    sc = load_scenario("mixed", "two_humans")
+    res = experiment(sc, [1, 2, 3], tmp_path, "sim", "two_humans", plots=False)
+    for run in res["runs"]:
+        s = run["summary"]
+        assert s["collisions"] == 0 and s["completed"] == 4, run
+        assert s["vmin"] >= 0.05, run
+        assert s["human_gap_min_m"] >= sc.safety.gamma, run
+    replanned = [p for v in res["vehicles"] for p in v["passes"] if p["replans"]]
+    assert replanned and all("planned_exit_s" in p for p in replanned)
