@@ -5,7 +5,8 @@ asks for a plan; the coordinator turns the zone's geometry and the plans it hold
 constraints of that request, plans it with `mainframe.planning.plan`, stores the result, and
 forgets it when the CAV exits. Which constraints a new CAV i on path P gets:
 
-- rear-end with the immediate predecessor on P (the last one planned there: FCFS, one lane);
+- rear-end with the immediate predecessor on P (the nearest held plan in front of it at t0:
+  FCFS, one lane);
 - each crossing of P with a path Q: a lateral constraint with every CAV held on Q;
 - each merge of Q into P: a merge constraint (lateral at the merge point, then rear-end on
   the shared rest, in whichever order) with every CAV held on Q;
@@ -18,6 +19,11 @@ same answer for the same query; a new plan in place of the old when nobody has p
 (no other plan was made against the old one; if no new plan exists, the old one stays held);
 otherwise a refusal naming the vehicle that planned against its plan (binding `held:<id>`),
 for replacing it could break that vehicle's plan.
+
+A CAV already inside the zone (`PlanQuery.s0` > 0: its front's place at t0) is planned for
+the rest of its pass (ALGORITHM.md §8): the points it has passed are left out, a merge either
+car is past is lane order on the shared rest, and a plan that would close on a held plan
+behind it in its lane — one made against its occupancy — is refused (`front:<id>`).
 
 A CAV that got no plan falls back to a safe behaviour outside the coordinator's knowledge, so
 until it exits (or gets a plan) it blocks its path: later CAVs on that path get no plan

@@ -83,20 +83,20 @@ def passes(scenario: Scenario, bodies: dict[str, list[Sample]]) -> list[Pass]:
         path = road.paths[v.path]
         zones = sorted(((zp.entry_s, zid, zp.length) for zid, z in road.zones.items()
                         if (zp := z.paths.get(v.path))), key=lambda z: z[0])
+        laps = v.passes if path.closed else 1
         t = samples[0][0] if samples else 0
-        for _ in range(v.passes if path.closed else 1):
-            for entry, zid, length in zones:
-                t_in = crossing(samples, path, entry, t) if samples else None
-                t_out = crossing(samples, path, path.wrap(entry + length), t_in) \
-                    if t_in is not None else None
-                if t_in is None or t_out is None:
-                    break
-                lo, hi = bisect_left(samples, (t_in - 2 * NS,)), bisect_left(samples,
-                                                                              (t_out + 2 * NS,))
-                got = energy.achieved([(s[0], s[4]) for s in samples[lo:hi]], t_in, t_out)
-                out.append(Pass(v.id, zid, v.human, t_in, t_out, length / vmax,
-                                stops(samples, t_in, t_out), got[0] if got else None))
-                t = t_out
+        for entry, zid, length in (z for _ in range(laps) for z in zones):
+            t_in = crossing(samples, path, entry, t) if samples else None
+            t_out = crossing(samples, path, path.wrap(entry + length), t_in) \
+                if t_in is not None else None
+            if t_in is None or t_out is None:
+                break  # no more passes in its samples (a soak's cars lap thousands of times)
+            lo, hi = bisect_left(samples, (t_in - 2 * NS,)), bisect_left(samples,
+                                                                          (t_out + 2 * NS,))
+            got = energy.achieved([(s[0], s[4]) for s in samples[lo:hi]], t_in, t_out)
+            out.append(Pass(v.id, zid, v.human, t_in, t_out, length / vmax,
+                            stops(samples, t_in, t_out), got[0] if got else None))
+            t = t_out
     return out
 
 

@@ -54,3 +54,17 @@ def test_a_car_that_never_leaves_the_zone_has_no_pass():
     bodies = {"car1": _drive(path, entry - FRONT_OFFSET - 0.5, 0.25, 0.0, 5.0)}
     assert passes(sc, bodies) == []
     assert traffic(sc, bodies, 0)[0]["throughput_per_min"] is None
+
+
+def test_a_car_that_laps_for_ever_is_scored_in_one_pass_over_its_samples():
+    """A soak's cars have a million passes: counting stops where its samples do (it once
+    scanned them again for every pass not made)."""
+    import msgspec
+
+    sc = load_scenario("mixed", "two_humans")
+    lapping = [msgspec.structs.replace(v, passes=1_000_000) for v in sc.spec.vehicles]
+    sc = msgspec.structs.replace(sc, spec=msgspec.structs.replace(sc.spec, vehicles=lapping))
+    path = sc.road.paths["P2"]
+    entry = sc.road.zones["roundabout"].paths["P2"].entry_s
+    bodies = {"car1": _drive(path, entry - FRONT_OFFSET - 0.5, 0.5, 0.0, 60.0)}
+    assert len(passes(sc, bodies)) == 3  # 30 m of P2 (11.6 m a lap): its zone 3 times
