@@ -15,6 +15,7 @@ import pytest
 
 from helpers import minicity
 from lab.runner import experiment
+from mainframe.cav import CavParams
 from mainframe.plots import plot_all
 from mainframe.scenario import load_scenario
 
@@ -81,7 +82,12 @@ def test_sim_agrees_with_hil(both, name, variant, seed):
             continue
         first = s["passes"][0]
         travel = first.get("planned_T_s") or s["actual_exit_s"] - first["entry_s"]
-        assert abs(h["actual_exit_s"] - s["actual_exit_s"]) <= 0.02 * travel, (
+        tol = 0.02 * travel
+        if h["stops"] or s["stops"] or first.get("replans"):
+            # it waited before its entry and retried, or was planned again inside the zone,
+            # on a grid of CavParams.retry_s: the two modes may be a retry apart
+            tol = max(tol, CavParams().retry_s)
+        assert abs(h["actual_exit_s"] - s["actual_exit_s"]) <= tol, (
             h["id"], h["actual_exit_s"], s["actual_exit_s"], travel)
         assert abs(h["vavg"] - s["vavg"]) <= 0.02, (h["id"], h["vavg"], s["vavg"])
 
