@@ -243,10 +243,12 @@ def _throughput_loss(cell: dict[str, Any], clean: dict[str, Any]) -> float | Non
     return 100.0 * (1.0 - done / (clean["completed"] * clean["vavg"]))
 
 
-def table(report: dict[str, Any]) -> str:
-    def f(x: Any, spec: str) -> str:
-        return "-" if x is None else format(x, spec)
+def _num(x: Any, spec: str) -> str:
+    """A table cell: the number formatted, or "-" where there is none."""
+    return "-" if x is None else format(x, spec)
 
+
+def table(report: dict[str, Any]) -> str:
     if "penetration" in report:
         return share_table(report)
 
@@ -259,19 +261,16 @@ def table(report: dict[str, Any]) -> str:
     for e in report["cells"]:
         s = e["summary"]
         rows.append(f"| {e['delay_ms']:g} | {e['loss']:g} | {e['burst']:g} | {s['collisions']} | "
-                    f"{f(s['min_gap_m'], '.3f')} | {f(s['vmin'], '.3f')} | "
-                    f"{f(s['vavg'], '.3f')} | {f(e['throughput_loss_pct'], '.1f')} | "
+                    f"{_num(s['min_gap_m'], '.3f')} | {_num(s['vmin'], '.3f')} | "
+                    f"{_num(s['vavg'], '.3f')} | {_num(e['throughput_loss_pct'], '.1f')} | "
                     f"{s['stops']} | {s.get('completed', '-')} | "
-                    f"{f(s['exit_time_rmse_pct'], '.2f')} | "
-                    f"{f(s.get('energy_actual'), '.4f')} | {len(e['stopped'])} |")
+                    f"{_num(s['exit_time_rmse_pct'], '.2f')} | "
+                    f"{_num(s.get('energy_actual'), '.4f')} | {len(e['stopped'])} |")
     return "\n".join(head + rows)
 
 
 def share_table(report: dict[str, Any]) -> str:
     """campaign.md of a penetration study: one row per CAV share (and fault cell)."""
-    def f(x: Any, spec: str) -> str:
-        return "-" if x is None else format(x, spec)
-
     head = [f"# {report['scenario']} penetration study ({report['mode']}; seeds "
             f"{report['seeds']}; every vehicle's passes)", "",
             "Throughput, travel time, delay and energy are the seeds' means; collisions, stops "
@@ -283,10 +282,10 @@ def share_table(report: dict[str, Any]) -> str:
     for e in report["cells"]:
         s = e["summary"]
         rows.append(f"| {e['share']:g} | {e['delay_ms']:g} | {e['loss']:g} | "
-                    f"{s['collisions']} | {f(s['min_gap_m'], '.3f')} | "
-                    f"{f(s.get('throughput_per_min'), '.2f')} | "
-                    f"{f(s.get('mean_travel_time_s'), '.2f')} | "
-                    f"{f(s.get('mean_delay_s'), '.2f')} | {s.get('stops_all', '-')} | "
-                    f"{f(s.get('energy_all_mean'), '.4f')} | {f(s['vmin'], '.3f')} | "
+                    f"{s['collisions']} | {_num(s['min_gap_m'], '.3f')} | "
+                    f"{_num(s.get('throughput_per_min'), '.2f')} | "
+                    f"{_num(s.get('mean_travel_time_s'), '.2f')} | "
+                    f"{_num(s.get('mean_delay_s'), '.2f')} | {s.get('stops_all', '-')} | "
+                    f"{_num(s.get('energy_all_mean'), '.4f')} | {_num(s['vmin'], '.3f')} | "
                     f"{s.get('completed', '-')} |")
     return "\n".join(head + rows)
