@@ -81,6 +81,10 @@ def run(args: argparse.Namespace) -> int:
             d = args.optimal if want == "optimal" else args.baseline
             raise InputError(str(Path(d) / "results.json"), "controller",
                              f"{res['controller']}, expected {want}")
+        if len(res.get("seeds", [])) > 1:  # their logs hold every run: tracks would mix
+            d = args.optimal if want == "optimal" else args.baseline
+            raise InputError(str(Path(d) / "results.json"), "seeds", f"{len(res['seeds'])} "
+                             "runs; compare takes one run each (run with --runs 1)")
     scenario = load_scenario(names.pop())
     ego = ego_path(scenario, args.path)
     path = scenario.road.paths[ego]
@@ -148,10 +152,14 @@ def figure(scenario: Scenario, ego: str, tracks: dict[str, dict[str, list]], to:
             ax.text(x, top * 0.88, f" {zp.sign}", fontsize=7, color="0.3")
     for ctrl, by_car in tracks.items():
         color, ls = STYLE[ctrl]
+        fade = 0.6 / max(len(by_car) - 1, 1)  # the first car darkest, the last at 0.4
         for i, (car, tr) in enumerate(by_car.items()):
             pts = [(s, v) for _, s, v in tr if 0.0 <= s <= path.length]
             ax.plot([s for s, _ in pts], [v for _, v in pts], ls=ls, lw=1.0, color=color,
-                    alpha=1.0 - 0.25 * i, label=f"{ctrl}, car {car}")
+                    alpha=1.0 - fade * i, label=f"{ctrl}, car {car}")
+    for n, (sa, sb, cap) in enumerate(path.speed_limits()):
+        ax.hlines(cap, sa, sb, color="#c0392b", lw=1.4, ls="-.",
+                  label="speed limit" if n == 0 else None)
     ax.set_xlim(0, path.length)
     ax.set_ylim(0, top)
     ax.axhline(scenario.spec.limits.vmax, color="0.5", lw=0.6, ls="--")
@@ -159,7 +167,7 @@ def figure(scenario: Scenario, ego: str, tracks: dict[str, dict[str, list]], to:
                   "yield lines dotted, vmax dashed)")
     ax.set_ylabel("speed [m/s]")
     ax.set_title(f"{scenario.name}: the ego cars on {ego}, optimal against baseline")
-    ax.legend(fontsize=7, ncol=2, loc="lower right")
+    ax.legend(fontsize=7, ncol=1, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     fig.tight_layout()
     fig.savefig(to, dpi=110)
     plt.close(fig)

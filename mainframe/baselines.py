@@ -18,7 +18,7 @@ Pure: no I/O, no clock.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from mainframe.idm import TESTBED, IdmParams, acceleration
 from mainframe.roadmap import RoadMap
@@ -49,13 +49,22 @@ def in_merging_zone(car: ZoneCar, zp: ZonePath) -> bool:
     return b > a and car.s > a and car.s - car.length < b
 
 
-def _follow(car: ZoneCar, idm: IdmParams) -> float:
-    return acceleration(car.v, car.gap, car.v_lead, idm)
+def limited(idm: IdmParams, zp: ZonePath, s: float) -> IdmParams:
+    """`idm` with its desired speed lowered to a speed limit the front is on (zone-local s):
+    a driver obeys the sign when passing it, brakes there."""
+    for sa, sb, lim in zp.speed_limits:
+        if sa <= s <= sb and lim < idm.v0:
+            return replace(idm, v0=lim)
+    return idm
 
 
-def _hold(car: ZoneCar, line: float, idm: IdmParams) -> float:
+def _follow(car: ZoneCar, zp: ZonePath, idm: IdmParams) -> float:
+    return acceleration(car.v, car.gap, car.v_lead, limited(idm, zp, car.s))
+
+
+def _hold(car: ZoneCar, zp: ZonePath, line: float, idm: IdmParams) -> float:
     """Follow the real leader and a stopped one whose rear is s0 beyond the line."""
-    return min(_follow(car, idm), acceleration(car.v, line + idm.s0 - car.s, 0.0, idm))
+    return min(_follow(car, zp, idm), acceleration(car.v, line + idm.s0 - car.s, 0.0, idm))
 
 
 def _check(zone: Zone, cars: Sequence[ZoneCar]) -> None:
@@ -101,9 +110,9 @@ class YieldSign:
             zp = self.zone.paths[car.path]
             if zp.sign == "yield" and zp.stop_line is not None and _held(car, zp) \
                     and not self.may_go(car, cars):
-                out[car.id] = _hold(car, zp.stop_line, self.idm)
+                out[car.id] = _hold(car, zp, zp.stop_line, self.idm)
             else:
-                out[car.id] = _follow(car, self.idm)
+                out[car.id] = _follow(car, zp, self.idm)
         return out
 
 
@@ -155,9 +164,9 @@ class FourWayStop:
         out: dict[str, float] = {}
         for c, zp in zip(cars, zps, strict=True):
             if c.id in st.queue and zp.stop_line is not None:
-                out[c.id] = _hold(c, zp.stop_line, self.idm)
+                out[c.id] = _hold(c, zp, zp.stop_line, self.idm)
             else:
-                out[c.id] = _follow(c, self.idm)
+                out[c.id] = _follow(c, zp, self.idm)
         return out
 
 

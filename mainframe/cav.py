@@ -202,6 +202,7 @@ class CavCore:
     _next_improve_ns: int = 0
     _answer: PlanAnswer | None = None  # the plan in force, as the coordinator gave it
     _sent_ns: int = 0
+    _limited: dict[float, IdmParams] = field(default_factory=dict)  # IDM under each limit
 
     @property
     def path(self) -> Path:
@@ -211,6 +212,18 @@ class CavCore:
     def front(self) -> float:
         """[m] path s of the front bumper (unwrapped: may exceed a closed path's length)."""
         return self.s + self.params.front_offset
+
+    def _idm_here(self) -> IdmParams:
+        """IDM with its desired speed lowered to the limit where the front is (a limit sign
+        is obeyed when passed: what a driver does, and the baseline of a speed-reduction
+        zone; a plan has the car at the limit before it)."""
+        lim = self.path.speed_limit_at(self.front)
+        if lim >= self.idm.v0:
+            return self.idm
+        p = self._limited.get(lim)
+        if p is None:
+            p = self._limited[lim] = replace(self.idm, v0=lim)
+        return p
 
     def zones(self) -> list[ZoneOnPath]:
         """The zones on this path, by entry s."""
@@ -355,7 +368,7 @@ class CavCore:
                 self.mode = "cruise"
                 self._v_cmd = self.v
                 return self._speed_ref(acceleration(self._v_cmd, *others.leader(self),
-                                                    self.idm), 0.0)
+                                                    self._idm_here()), 0.0)
             return None
         if d > self.params.plan_ahead_m:
             return None
@@ -535,7 +548,8 @@ class CavCore:
         d = self.ahead(z.entry)
         if not self._entered and d > 0.0 and self._leader_too_close(others):
             self.mode, self._v_cmd = "cruise", self.v  # behind a stopped car: follow it first
-            return self._speed_ref(acceleration(self._v_cmd, *others.leader(self), self.idm), dt)
+            a = acceleration(self._v_cmd, *others.leader(self), self._idm_here())
+            return self._speed_ref(a, dt)
         if not self._entered and d > 0.0:
             v0 = min(max(self.v, self.params.vmin), self.params.vmax)
             t0 = now_ns + int(d / max(self.v, 0.05) * NS)
@@ -595,7 +609,7 @@ class CavCore:
         hold = others.hold(z.zone, self)
         if hold is not None and self.ahead(hold) < gap:  # a stopped obstacle at the point
             gap, v_lead = max(0.0, self.ahead(hold)), 0.0
-        return self._speed_ref(acceleration(self._v_cmd, gap, v_lead, self.idm), dt)
+        return self._speed_ref(acceleration(self._v_cmd, gap, v_lead, self._idm_here()), dt)
 
     def _fallback(self, now_ns: int, others: Others) -> Ref | None:
         """Stopped (or stopping) before the entry: retry with a start from rest."""
@@ -635,7 +649,7 @@ class CavCore:
         gap, v_lead = others.leader(self)
         if self.mode == "parked":
             gap = min(gap, self._park_gap())
-        return self._speed_ref(acceleration(self._v_cmd, gap, v_lead, self.idm), dt)
+        return self._speed_ref(acceleration(self._v_cmd, gap, v_lead, self._idm_here()), dt)
 
     def _baseline(self, now_ns: int, others: Others, dt: float) -> Ref | None:
         z = self.zone
@@ -649,7 +663,7 @@ class CavCore:
         a = others.baseline(z.zone, self.id)
         if a is None:
             gap, v_lead = others.leader(self)
-            a = acceleration(self._v_cmd, gap, v_lead, self.idm)
+            a = acceleration(self._v_cmd, gap, v_lead, self._idm_here())
         return self._speed_ref(a, dt)
 
     def _speed_ref(self, a: float, dt: float) -> Ref:

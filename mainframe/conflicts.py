@@ -17,7 +17,7 @@ from dataclasses import dataclass, replace
 from typing import NoReturn
 
 from mainframe.roadmap import JOINT_TOL, TWO_PI, Path, Segment
-from mainframe.zone import Conflict, ConflictKind, Sign, Zone, ZonePath
+from mainframe.zone import Conflict, ConflictKind, Sign, Zone, ZoneKind, ZonePath
 from minicity.errors import InputError
 
 EPS = 1e-7  # [m] slack at segment ends when intersecting
@@ -312,13 +312,34 @@ class ZonePathSpec:
 class ZoneSpec:
     id: str
     paths: tuple[ZonePathSpec, ...]
+    kind: ZoneKind = "other"
 
 
 def build_zones(paths: Mapping[str, Path], specs: Sequence[ZoneSpec],
                 source: str = "<memory>") -> dict[str, Zone]:
     """Resolve each declared zone against the geometry; a bad declaration is an InputError."""
     cache: dict[tuple[str, str], list[Event]] = {}
-    return {spec.id: _ZoneBuilder(spec, paths, cache, source).build() for spec in specs}
+    zones = {spec.id: _ZoneBuilder(spec, paths, cache, source).build() for spec in specs}
+    _no_overlap(paths, zones, source)
+    return zones
+
+
+def _no_overlap(paths: Mapping[str, Path], zones: Mapping[str, Zone], source: str) -> None:
+    """Two zones on one path must not overlap: a car is in one zone (one plan) at a time."""
+    by_path: dict[str, list[tuple[float, float, str]]] = {}
+    for z in zones.values():
+        for pid, zp in z.paths.items():
+            by_path.setdefault(pid, []).append((zp.entry_s, zp.length, z.id))
+    for pid, spans in by_path.items():
+        p = paths[pid]
+        laps = (-p.length, 0.0, p.length) if p.closed else (0.0,)
+        for k, (ea, la, za) in enumerate(spans):
+            for eb, lb, zb in spans[k + 1:]:
+                if any(max(ea, eb + lap) < min(ea + la, eb + lap + lb) - JOINT_TOL
+                       for lap in laps):
+                    raise InputError(source, f"zones.{zb}.paths.{pid}",
+                                     f"overlaps zone {za} on path {pid} (a car is in one "
+                                     "zone at a time)")
 
 
 class _ZoneBuilder:
@@ -370,7 +391,7 @@ class _ZoneBuilder:
                             near_j=self.near(c.path_j, c.s_j, c.path_i, c.kind, spans))
                     for i, c in enumerate(found))
         zpaths = {ps.path: self.zone_path(ps, spans, out) for ps in self.spec.paths}
-        return Zone(self.spec.id, zpaths, out)
+        return Zone(self.spec.id, zpaths, out, self.spec.kind)
 
     def span(self, ps: ZonePathSpec, own: list[float]) -> tuple[float, float]:
         """(entry s, S) of one path."""
@@ -444,7 +465,8 @@ class _ZoneBuilder:
             stop = mz[0]
         elif not 0.0 <= stop <= length:
             self.fail(ps.path, "stop_line", f"{stop} m is outside the zone [0, {length:.3f}]")
-        return ZonePath(ps.path, entry, length, (mz[0], mz[1]), ps.sign, stop, ps.priority)
+        return ZonePath(ps.path, entry, length, (mz[0], mz[1]), ps.sign, stop, ps.priority,
+                        _local_limits(self.paths[ps.path], entry, length))
 
     def near(self, pid: str, s: float, other: str, kind: str,
              spans: dict[str, tuple[float, float]]) -> float | None:
@@ -473,6 +495,19 @@ class _ZoneBuilder:
         if lo > hi:
             return (0.0, 0.0)  # no conflict: an empty merging zone
         return (max(lo, 0.0), min(hi, length))
+
+
+def _local_limits(p: Path, entry: float, length: float
+                  ) -> tuple[tuple[float, float, float], ...]:
+    """The path's lower speed limits inside [entry, entry + length], zone-local."""
+    laps = (-p.length, 0.0, p.length) if p.closed else (0.0,)
+    out = []
+    for a, b, lim in p.speed_limits():
+        for lap in laps:
+            lo, hi = max(a + lap - entry, 0.0), min(b + lap - entry, length)
+            if hi - lo > SAME_POINT:
+                out.append((lo, hi, lim))
+    return tuple(sorted(out))
 
 
 def _distance_along(p: Path, entry: float, q: Path) -> Callable[[float], float]:

@@ -51,7 +51,7 @@ import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, replace
 
-from mainframe.feasibility import Limits
+from mainframe.feasibility import Limits, SpeedLimit
 from mainframe.occupancy import Envelope, Occupant, window
 from mainframe.planning import (
     CAR_LENGTH,
@@ -134,6 +134,8 @@ class Coordinator:
         self._unplanned: dict[str, PlanQuery] = {}  # refused, still in the zone
         self._occupants: dict[str, Occupant] = {}
         self.margin_s = margin_s
+        self._stretches = {pid: tuple(SpeedLimit(*x) for x in zp.speed_limits)
+                           for pid, zp in zone.paths.items()}  # lower limits, per path
 
     @property
     def held(self) -> tuple[StoredPlan, ...]:
@@ -420,6 +422,7 @@ class Coordinator:
             merge=tuple(merge),
             length=query.length,
             s0=s0,
+            stretches=self._stretches[query.path],
         )
         return (request, names), followers
 

@@ -42,6 +42,21 @@ class Limits:
 
 
 @dataclass(frozen=True, slots=True)
+class SpeedLimit:
+    """A lower speed limit on a stretch [sa, sb] of the zone (zone-local, from the entry):
+    v ≤ vmax whenever the front is on it (ALGORITHM.md §8) — a speed-reduction zone."""
+
+    sa: float  # [m]
+    sb: float  # [m]
+    vmax: float  # [m/s]
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.sa + self.sb + self.vmax) and 0.0 <= self.sa < self.sb
+                and self.vmax > 0.0):
+            raise ValueError(f"speed limit: need 0 ≤ sa < sb and vmax > 0, got {self}")
+
+
+@dataclass(frozen=True, slots=True)
 class FeasibleSet:
     """The T for which the unconstrained trajectory meets every state/control limit.
 
@@ -112,4 +127,28 @@ def limit_violation(traj: Trajectory, limits: Limits) -> str:
         return f"umin: acceleration {min(u_0, u_f):.6g} m/s² below {limits.umin} m/s²"
     if max(u_0, u_f) > limits.umax + LIMIT_TOL:
         return f"umax: acceleration {max(u_0, u_f):.6g} m/s² above {limits.umax} m/s²"
+    return ""
+
+
+def stretch_speed(traj: Trajectory, sa: float, sb: float) -> float:
+    """[m/s] the highest speed of `traj` while p(t) ∈ [sa, sb] (−inf if it never is), for any
+    cubic with p increasing: v is quadratic in t, so the ends of that time window or v's
+    vertex inside it (§8) — exact, like the safety checks."""
+    lo_s, hi_s = max(sa, traj.d), min(sb, traj.position(traj.tf))
+    if lo_s > hi_s:
+        return -math.inf
+    ta, tb = traj.time_at(lo_s), traj.time_at(hi_s)
+    best = max(traj.velocity(ta), traj.velocity(tb))
+    if traj.a != 0.0:
+        tv = traj.t0 - traj.b / (3.0 * traj.a)
+        if ta < tv < tb:
+            best = max(best, traj.velocity(tv))
+    return best
+
+
+def stretch_violation(traj: Trajectory, stretches: tuple[SpeedLimit, ...]) -> str:
+    """'limit:<k>' for the first stretch whose limit `traj` exceeds ('' if none)."""
+    for k, lim in enumerate(stretches):
+        if stretch_speed(traj, lim.sa, lim.sb) > lim.vmax + LIMIT_TOL:
+            return f"limit:{k}"
     return ""

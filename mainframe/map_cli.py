@@ -1,9 +1,10 @@
 """`minicity map check MAP`, `minicity map show MAP --out map.png` and `minicity map export MAP
 --format opendrive --out map.xodr`.
 
-MAP is a shipped map's name (roundabout, intersection, merge, corridor) or a YAML file. `check`
-prints what the geometry resolves to (paths, zones, conflict points with zone-local s on each
-path, near misses) so an author can verify a file; `show` draws it; `export` writes it for
+MAP is a shipped map's name (roundabout, intersection, merge, corridor, speed_reduction, …) or
+a YAML file. `check` prints what the geometry resolves to (paths, their speed limits, zones and
+their kinds, conflict points with zone-local s on each path, near misses) so an author can
+verify a file; `show` draws it; `export` writes it for
 other tools (`mainframe/opendrive.py`).
 """
 
@@ -18,9 +19,10 @@ from datetime import date
 from typing import Any
 
 from mainframe.conflicts import CLEARANCE, near_misses, unzoned
-from mainframe.mapfile import load_map
+from mainframe.mapfile import check_speed_limits, load_map
 from mainframe.opendrive import to_xodr
 from mainframe.roadmap import Path, RoadMap
+from mainframe.scenario import LimitsSpec
 from mainframe.zone import Zone
 from minicity.arguments import Integer, out_file, text
 from minicity.errors import InputError
@@ -49,6 +51,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     roadmap = load_map(args.map)
     if args.map_action == "check":
+        testbed = LimitsSpec()  # a scenario may set others; it checks the map against them
+        check_speed_limits(roadmap, testbed.vmin, testbed.vmax)
         sys.stdout.write(summary(roadmap))
         return 0
     try:
@@ -70,8 +74,11 @@ def summary(m: RoadMap) -> str:
     for pid, p in m.paths.items():
         kind = "closed" if p.closed else "open"
         out.append(f"  {pid:<6} {p.length:8.4f} m  {kind:<6}  {len(p.segments)} segments")
+        for a, b, lim in p.speed_limits():
+            out.append(f"         limit {lim:g} m/s on s {a:.4f} to {b:.4f}")
     for z in m.zones.values():
-        out.append(f"zone {z.id}: {len(z.paths)} paths, conflict points: {len(z.conflicts)}")
+        out.append(f"zone {z.id} ({z.kind}): {len(z.paths)} paths, conflict points: "
+                   f"{len(z.conflicts)}")
         out.append(f"  {'path':<6} {'entry s':>8} {'S':>8}  {'merging zone':<18} line")
         for zp in z.paths.values():
             line = "-" if zp.sign == "none" else f"{zp.sign} at {zp.stop_line:.3f}"
@@ -137,6 +144,9 @@ def draw(m: RoadMap, out: str, dpi: int = 160) -> None:
     ax.legend(handles=_legend(m, colour), loc="upper left", bbox_to_anchor=(1.01, 1.0),
               fontsize=8, frameon=False)
     ax.set_aspect("equal")
+    cy = 0.5 * (max(ys) + min(ys))  # a straight road still gets room for its labels
+    if max(ys) - min(ys) < 1.5:
+        ax.set_ylim(cy - 0.75, cy + 0.75)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_title(f"{m.name}: {len(m.paths)} paths, conflict points: {len(points)}")
@@ -184,6 +194,15 @@ def _draw_on(ax: Any, m: RoadMap, tracks: dict[str, tuple[list[float], list[floa
             if b > a:
                 ax.plot(*_xy(p, zp.entry_s + a, zp.entry_s + b), color="#f4a261", lw=9,
                         alpha=0.55, solid_capstyle="butt", zorder=2)
+    for p in m.paths.values():  # lower speed limits: a band, and the sign with its value
+        for a, b, lim in p.speed_limits():
+            ax.plot(*_xy(p, a, b), color="#2a9d8f", lw=5, alpha=0.45, solid_capstyle="butt",
+                    zorder=2)
+            q = p.pose(a)
+            ax.annotate(f"{lim:g}", (q.x, q.y), xytext=(0, 14), textcoords="offset points",
+                        ha="center", fontsize=6, color="#1d6f65", zorder=6,
+                        bbox={"boxstyle": "circle,pad=0.2", "fc": "white", "ec": "#c0392b",
+                              "lw": 1.0})
     for pid, p in m.paths.items():
         ax.plot(*tracks[pid], color=colour[pid], lw=1.6, zorder=3)
         _arrows(ax, p, colour[pid])
@@ -228,7 +247,8 @@ def _legend(m: RoadMap, colour: dict[str, Any]) -> list[Any]:
         Line2D([], [], ls="", marker="^", color="#6a4c93", label="merge"),
         Line2D([], [], ls="", marker="v", color="#1982c4", label="diverge"),
         Line2D([], [], ls="", marker="o", ms=3, color="0.35", label="segment joint"),
-    ]
+    ] + ([Line2D([], [], color="#2a9d8f", lw=5, alpha=0.45, label="speed limit [m/s]")]
+         if any(p.speed_limits() for p in m.paths.values()) else [])
 
 
 def _arrows(ax: Any, p: Path, colour: Any) -> None:

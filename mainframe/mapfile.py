@@ -21,7 +21,10 @@ A segment is placed by exactly one of `start`, `after` (continue another's end) 
 `radius` + `angle` (degrees, positive to the left). Zone paths take `entry` or
 `entry_before_conflict`; `exit`, `length` or `exit_after_conflict`; optional
 `merging_zone: [from, to]` and `stop_line` (zone-local [m]), `sign` (none, yield, stop),
-`priority`. Conflict points are never written here: `mainframe.conflicts` computes them.
+`priority`; a zone's `kind` (roundabout, intersection, merge, speed_reduction, …) names the
+bottleneck in the results. A segment's `speed_limit` [m/s] lowers the limit on it: the
+planner's vmax on that stretch inside a zone, IDM's desired speed outside. Conflict points
+are never written here: `mainframe.conflicts` computes them.
 
 Every mistake is an InputError naming the file, the field (`paths.P1.segments[2]`) and why.
 """
@@ -37,7 +40,7 @@ import msgspec
 
 from mainframe.conflicts import ZonePathSpec, ZoneSpec, build_zones
 from mainframe.roadmap import JOINT_TOL, Path, Pose, RoadMap, Segment, joint_gap, lead_to
-from mainframe.zone import Sign
+from mainframe.zone import Sign, ZoneKind
 from minicity.errors import InputError
 
 MAPS_DIR = FilePath(__file__).parent / "maps"  # the shipped maps, found by name
@@ -52,6 +55,7 @@ class SegmentFile(msgspec.Struct, forbid_unknown_fields=True):
     curvature: float | None = None  # [1/m]
     radius: float | None = None  # [m]
     angle: float | None = None  # [deg]
+    speed_limit: float | None = None  # [m/s] a lower limit on this segment
 
 
 class PathFile(msgspec.Struct, forbid_unknown_fields=True):
@@ -73,6 +77,7 @@ class ZonePathFile(msgspec.Struct, forbid_unknown_fields=True):
 
 class ZoneFile(msgspec.Struct, forbid_unknown_fields=True):
     paths: dict[str, Any]
+    kind: ZoneKind = "other"
 
 
 class MapFile(msgspec.Struct, forbid_unknown_fields=True):
@@ -126,6 +131,16 @@ def decode_map(text: str | bytes, source: str, default_name: str = "map") -> Roa
     return RoadMap(raw.name or default_name, segments, paths, zones, source)
 
 
+def check_speed_limits(road: RoadMap, vmin: float, vmax: float) -> None:
+    """Every segment's speed limit within the zones' [vmin, vmax]: below vmin no plan can
+    keep it, above vmax it is no limit (InputError naming the segment)."""
+    for sid, seg in road.segments.items():
+        lim = seg.speed_limit
+        if lim is not None and not vmin <= lim <= vmax:
+            raise InputError(road.source, f"segments.{sid}.speed_limit", f"{lim} m/s is "
+                             f"outside the zones' [vmin, vmax] = [{vmin:g}, {vmax:g}] m/s")
+
+
 def _convert(source: str, field: str, value: Any, kind: type[_T]) -> _T:
     try:
         return msgspec.convert(value, kind, strict=False)
@@ -141,6 +156,8 @@ def _type_error(source: str, field: str, exc: msgspec.ValidationError) -> InputE
     reason = reason[:1].lower() + reason[1:]
     if at.endswith(".sign"):
         reason += f" (choose {', '.join(get_args(Sign))})"
+    if at.endswith(".kind"):
+        reason += f" (choose {', '.join(get_args(ZoneKind))})"
     return InputError(source, (field + at).lstrip(".") or "(top level)", reason)
 
 
@@ -213,8 +230,10 @@ class _Segments:
         else:
             nxt = self.resolve(ref or "", [*stack, sid]).pose_at(0.0)
             start = lead_to(nxt, length, curvature)
+        if f.speed_limit is not None and not f.speed_limit > 0.0:
+            raise self.fail(sid, "speed_limit", f"must be positive, got {f.speed_limit}")
         seg = Segment(sid, start.x, start.y, math.remainder(start.heading, 2.0 * math.pi),
-                      length, curvature)
+                      length, curvature, f.speed_limit)
         self.done[sid] = seg
         return seg
 
@@ -263,7 +282,7 @@ def _zone(source: str, zid: str, raw: Any, paths: dict[str, Path]) -> ZoneSpec:
                                 z.priority))
     if not out:
         raise InputError(source, f"zones.{zid}.paths", "a zone needs at least one path")
-    return ZoneSpec(zid, tuple(out))
+    return ZoneSpec(zid, tuple(out), f.kind)
 
 
 def _one_of(source: str, where: str, z: ZonePathFile, keys: tuple[str, ...]) -> None:

@@ -28,7 +28,15 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 
-from mainframe.feasibility import FeasibleSet, Limits, feasible_set, limit_violation
+from mainframe.feasibility import (
+    LIMIT_TOL,
+    FeasibleSet,
+    Limits,
+    SpeedLimit,
+    feasible_set,
+    limit_violation,
+    stretch_violation,
+)
 from mainframe.safety import (
     Safety,
     cubic_argmin,
@@ -175,6 +183,7 @@ class PlanRequest:
     reserved: tuple[ReservationConstraint, ...] = ()
     length: float = CAR_LENGTH  # [m] λ_i, for the vehicles that end up behind i at a merge
     s0: float = 0.0  # [m] where i's front is at t0, from the zone entry (0: it enters at t0)
+    stretches: tuple[SpeedLimit, ...] = ()  # lower speed limits on stretches of i's path
 
     def __post_init__(self) -> None:
         if not math.isfinite(self.S + self.v0 + self.t0 + self.length + self.s0):
@@ -193,6 +202,9 @@ class PlanRequest:
                 if con.p_i <= self.s0:
                     raise ValueError(f"{kind}[{k}].p_i: {con.p_i} m is not ahead of the start "
                                      f"s0 = {self.s0} m")
+        for k, lim in enumerate(self.stretches):
+            if lim.sb > self.S + 1e-9:
+                raise ValueError(f"stretches[{k}].sb: {lim.sb} m is beyond S = {self.S} m")
 
 
 @dataclass(frozen=True, slots=True)
@@ -495,6 +507,42 @@ class _Reservation(_Lateral):
         return tau_b >= 0.0 and cubic(a, b, self.v0, 0.0, tau_b) >= self.p_i
 
 
+class _Stretch(_Check):
+    """A lower speed limit on a stretch: v ≤ vmax while p ∈ [sa, sb] (ALGORITHM.md §8).
+
+    Inside the premise a larger T is slower at every position as well as every instant, so
+    the limit holds on [T_k, ∞), T_k found by bisection on the exact highest speed there.
+    """
+
+    __slots__ = ("sa", "sb", "vmax")
+
+    def __init__(self, index: int, req: PlanRequest, lim: SpeedLimit) -> None:
+        super().__init__("limit", index, req)
+        self.sa, self.sb, self.vmax = lim.sa, min(lim.sb, req.S), lim.vmax
+
+    def slack(self, tau_f: float, a: float, b: float) -> float:
+        """[m/s] vmax less the highest speed on the stretch. For the unconstrained cubic v is
+        monotone over [0, T] (u = 6a(τ − T)), so it is at one of the stretch's ends."""
+        v0 = self.v0
+        ta = increasing_root(a, b, v0, -self.sa, tau_f)
+        tb = increasing_root(a, b, v0, -self.sb, tau_f)
+        va = (3.0 * a * ta + 2.0 * b) * ta + v0
+        vb = (3.0 * a * tb + 2.0 * b) * tb + v0
+        return self.vmax - max(va, vb)
+
+    def state(self, tau_f: float, a: float, b: float) -> int:
+        return HOLDS_UP if self.slack(tau_f, a, b) >= -LIMIT_TOL else VIOLATED
+
+    def threshold(self, lo: float, hi: float) -> tuple[float, str]:
+        dist, v0 = self.dist, self.v0
+
+        def fd(tau_f: float) -> tuple[float, float]:
+            return self.slack(tau_f, *optimal_coefficients(dist, v0, tau_f)), 0.0  # bisection
+
+        s_lo, _ = fd(lo)
+        return (lo if s_lo >= 0.0 else _first_true(fd, lo, hi, s_lo, 0.0)), ""
+
+
 def _relative(req: PlanRequest) -> PlanRequest:
     """`req` re-based to i's start: positions along i's path less s0, so that i's plan is the
     usual one from 0 (§1); other vehicles' paths are untouched (a rear offset grows by s0)."""
@@ -508,6 +556,8 @@ def _relative(req: PlanRequest) -> PlanRequest:
         merge=tuple(replace(m, p_i=m.p_i - s0, near_i=None if m.near_i is None
                             else max(m.near_i - s0, 0.0)) for m in req.merge),
         reserved=tuple(replace(r, p_i=r.p_i - s0) for r in req.reserved),
+        stretches=tuple(SpeedLimit(max(lim.sa - s0, 0.0), lim.sb - s0, lim.vmax)
+                        for lim in req.stretches if lim.sb > s0),
     )  # fmt: skip
 
 
@@ -516,13 +566,14 @@ def _moved(traj: Trajectory, ds: float) -> Trajectory:
 
 
 def _compile(req: PlanRequest) -> list[_Check]:
-    """Every safety constraint of the request, compiled against i."""
+    """Every safety constraint and stretch limit of the request, compiled against i."""
     checks: list[_Check] = [_Rear(k, req, con) for k, con in enumerate(req.rear)]
     checks += (
         _Lateral("lateral", k, req, lat.traj, lat.p_i, lat.p_j) for k, lat in enumerate(req.lateral)
     )
     checks += (_Merge(k, req, mer) for k, mer in enumerate(req.merge))
     checks += (_Reservation(k, req, res) for k, res in enumerate(req.reserved))
+    checks += (_Stretch(k, req, lim) for k, lim in enumerate(req.stretches))
     return checks
 
 
@@ -535,7 +586,7 @@ def verify(req: PlanRequest, traj: Trajectory) -> str:
     """
     if req.s0:
         req, traj = _relative(req), _moved(traj, -req.s0)
-    broken = limit_violation(traj, req.limits)
+    broken = limit_violation(traj, req.limits) or stretch_violation(traj, req.stretches)
     if broken:
         return broken
     safety = req.safety

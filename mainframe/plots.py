@@ -107,6 +107,9 @@ def speed_bands(scenario: Scenario, runs: list[dict[str, Track]], to: Path) -> P
                 label="mean")
         ax.axhline(lim.vmax, color="k", lw=0.8, ls="--")
         ax.axhline(lim.vmin, color="k", lw=0.8, ls=":")
+        for n, (sa, sb, cap) in enumerate(scenario.road.zones[zid].paths[p].speed_limits):
+            ax.hlines(cap, sa, sb, color="#c0392b", lw=1.4, ls="-.",
+                      label="speed limit" if n == 0 else None)
         ax.set_xlim(0, scenario.road.zones[zid].paths[p].length)
         ax.set_ylim(0, 1.15 * lim.vmax)
         ax.set_ylabel(f"{p} in {zid}\nv [m/s]", fontsize=8)

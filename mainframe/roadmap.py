@@ -68,6 +68,7 @@ class Segment:
     heading: float  # [rad] at the start
     length: float  # [m]
     curvature: float = 0.0  # [1/m] +1/R turns left (counter-clockwise), -1/R right
+    speed_limit: float | None = None  # [m/s] a lower limit here (None: the scenario's vmax)
     # derived once: unit tangent at the start; for arcs centre, radius, turn sign, start angle
     cos0: float = field(init=False, repr=False, compare=False)
     sin0: float = field(init=False, repr=False, compare=False)
@@ -185,6 +186,25 @@ class Path:
             s += seg.length
         object.__setattr__(self, "starts", tuple(starts))
         object.__setattr__(self, "length", s)
+
+    def speed_limits(self) -> tuple[tuple[float, float, float], ...]:
+        """(s from, s to, limit [m/s]) of each stretch of consecutive segments with one lower
+        limit, in path order."""
+        out: list[tuple[float, float, float]] = []
+        for seg, s0 in zip(self.segments, self.starts, strict=True):
+            lim = seg.speed_limit
+            if lim is None:
+                continue
+            if out and out[-1][1] == s0 and out[-1][2] == lim:
+                out[-1] = (out[-1][0], s0 + seg.length, lim)
+            else:
+                out.append((s0, s0 + seg.length, lim))
+        return tuple(out)
+
+    def speed_limit_at(self, s: float) -> float:
+        """[m/s] the lower limit at s (inf where the scenario's vmax holds)."""
+        lim = self.segments[self.index(s)].speed_limit
+        return math.inf if lim is None else lim
 
     def wrap(self, s: float) -> float:
         """s in [0, L) on a closed path; unchanged on an open one."""

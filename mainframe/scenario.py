@@ -267,6 +267,8 @@ def _check_driver(d: DriverSpec, human: bool, source: str, where: str) -> None:
 
 
 def _check(spec: ScenarioFile, road: RoadMap, source: str) -> None:
+    from mainframe.mapfile import check_speed_limits
+
     seen: set[str] = set()
     for i, v in enumerate(spec.vehicles):
         where = f"vehicles[{i}]"
@@ -309,5 +311,6 @@ def _check(spec: ScenarioFile, road: RoadMap, source: str) -> None:
         Safety(spec.safety.gamma, spec.safety.rho)
     except ValueError as exc:
         raise InputError(source, "limits", str(exc)) from None
+    check_speed_limits(road, spec.limits.vmin, spec.limits.vmax)
     if spec.duration_s <= 0 or spec.runs < 1 or spec.stage_m <= 0:
         raise InputError(source, "duration_s/runs/stage_m", "must be positive")

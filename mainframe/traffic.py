@@ -4,12 +4,14 @@ A fleet's CAV share changes which cars are coordinated, not how many must get th
 mixed traffic is scored over all of them. Each vehicle's passes are its first `passes` laps
 of the zones on its path (its scenario's count), found in its measured samples: the front
 bumper crossing the zone's entry, then its exit. Per pass: travel time, delay over the
-free-flow time S / vmax, stops inside, and the energy ½∫u² achieved (mainframe/energy.py).
-Pure.
+free-flow time (S at vmax, a stretch under a lower limit at that limit), stops inside, and the
+energy ½∫u² achieved (mainframe/energy.py). Over the run: how far any CAV's measured speed
+went above a lower limit while its front was on that stretch. Pure.
 """
 
 from __future__ import annotations
 
+import math
 import statistics
 from bisect import bisect_left
 from dataclasses import dataclass
@@ -18,6 +20,7 @@ from typing import Any
 from mainframe import energy
 from mainframe.roadmap import Path
 from mainframe.scenario import Scenario
+from mainframe.zone import ZonePath
 from vehicle_agent.bodies import FRONT_OFFSET
 
 NS = 1_000_000_000
@@ -74,6 +77,29 @@ def stops(samples: list[Sample], t_from: int, t_to: int) -> int:
     return count
 
 
+def free_time(zp: ZonePath, vmax: float) -> float:
+    """[s] a zone's path at vmax, its stretches under a lower limit at that limit."""
+    limited = [(sb - sa, min(lim, vmax)) for sa, sb, lim in zp.speed_limits]
+    return (zp.length - sum(d for d, _ in limited)) / vmax + sum(d / v for d, v in limited)
+
+
+def limit_excess(scenario: Scenario, bodies: dict[str, list[Sample]]) -> float | None:
+    """[m/s] the most any CAV's measured speed exceeded a lower speed limit while its front
+    was on that stretch (negative: it stayed below); None if no CAV drives a limited path."""
+    worst: float | None = None
+    for v in scenario.spec.vehicles:
+        path = scenario.road.paths[v.path]
+        if v.human or not path.speed_limits():
+            continue
+        hint: float | None = None
+        for _, x, y, yaw, speed in bodies.get(f"car{v.id}", []):
+            hint = path.project(x, y, yaw, hint=hint).s
+            lim = path.speed_limit_at(hint + FRONT_OFFSET)
+            if lim != math.inf and (worst is None or speed - lim > worst):
+                worst = speed - lim
+    return worst
+
+
 def passes(scenario: Scenario, bodies: dict[str, list[Sample]]) -> list[Pass]:
     """Every vehicle's completed passes, in its order along its path."""
     road, vmax = scenario.road, scenario.limits.vmax
@@ -81,20 +107,20 @@ def passes(scenario: Scenario, bodies: dict[str, list[Sample]]) -> list[Pass]:
     for v in scenario.spec.vehicles:
         samples = bodies.get(f"car{v.id}", [])
         path = road.paths[v.path]
-        zones = sorted(((zp.entry_s, zid, zp.length) for zid, z in road.zones.items()
+        zones = sorted(((zp.entry_s, zid, zp) for zid, z in road.zones.items()
                         if (zp := z.paths.get(v.path))), key=lambda z: z[0])
         laps = v.passes if path.closed else 1
         t = samples[0][0] if samples else 0
-        for entry, zid, length in (z for _ in range(laps) for z in zones):
+        for entry, zid, zp in (z for _ in range(laps) for z in zones):
             t_in = crossing(samples, path, entry, t) if samples else None
-            t_out = crossing(samples, path, path.wrap(entry + length), t_in) \
+            t_out = crossing(samples, path, path.wrap(entry + zp.length), t_in) \
                 if t_in is not None else None
             if t_in is None or t_out is None:
                 break  # no more passes in its samples (a soak's cars lap thousands of times)
             lo, hi = bisect_left(samples, (t_in - 2 * NS,)), bisect_left(samples,
                                                                           (t_out + 2 * NS,))
             got = energy.achieved([(s[0], s[4]) for s in samples[lo:hi]], t_in, t_out)
-            out.append(Pass(v.id, zid, v.human, t_in, t_out, length / vmax,
+            out.append(Pass(v.id, zid, v.human, t_in, t_out, free_time(zp, vmax),
                             stops(samples, t_in, t_out), got[0] if got else None))
             t = t_out
     return out
@@ -127,7 +153,9 @@ def traffic(scenario: Scenario, bodies: dict[str, list[Sample]], epoch_ns: int
                "mean_travel_time_s": whole["mean_travel_time_s"],
                "mean_delay_s": whole["mean_delay_s"],
                "stops_all": whole["stops"],
-               "energy_all_mean": whole["energy_mean"]}
-    zones = [{"zone": zid, **_figures([p for p in ps if p.zone == zid], epoch_ns)}
-             for zid in scenario.road.zones]
+               "energy_all_mean": whole["energy_mean"],
+               "limit_excess_max": limit_excess(scenario, bodies)}
+    zones = [{"zone": zid, "kind": z.kind, **_figures([p for p in ps if p.zone == zid],
+                                                      epoch_ns)}
+             for zid, z in scenario.road.zones.items()]
     return summary, zones

@@ -11,6 +11,8 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 ConflictKind = Literal["cross", "merge", "diverge"]
+ZoneKind = Literal["roundabout", "intersection", "junction", "merge", "lane_drop", "lane_change",
+                   "passing", "speed_reduction", "other"]
 Sign = Literal["none", "yield", "stop"]
 
 
@@ -25,6 +27,7 @@ class ZonePath:
     sign: Sign = "none"  # baseline control at this path's line (yield sign or four-way stop)
     stop_line: float | None = None  # [m] zone-local s of the yield/stop line, if sign != none
     priority: bool = False  # has right of way over yielding paths (yield baseline)
+    speed_limits: tuple[tuple[float, float, float], ...] = ()  # zone-local (sa, sb, limit)
 
 
 @dataclass(frozen=True, slots=True)
@@ -57,6 +60,7 @@ class Zone:
     id: str
     paths: dict[str, ZonePath]
     conflicts: tuple[Conflict, ...] = field(default=())
+    kind: ZoneKind = "other"  # what bottleneck it is, for the results' per-zone figures
 
     def conflicts_of(self, path: str) -> list[Conflict]:
         """Conflicts involving `path`, oriented so that `path_i == path`."""

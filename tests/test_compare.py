@@ -39,3 +39,14 @@ def test_a_path_no_car_drives_is_refused(tmp_path, capsys):
     assert main(["compare", a, b, "--out", str(tmp_path / "o"), "--path", "Q"]) == 2
     err = capsys.readouterr().err
     assert "--path: no car of corridor drives 'Q'" in err, err
+
+
+def test_a_directory_of_several_runs_is_refused(tmp_path, capsys):
+    """Its log holds every run: one car's tracks would run into each other."""
+    a = _run(tmp_path / "a", "corridor", "optimal")
+    b = _run(tmp_path / "b", "corridor", "baseline")
+    res = json.loads((tmp_path / "b" / "results.json").read_text())
+    (tmp_path / "b" / "results.json").write_text(json.dumps({**res, "seeds": [1, 2, 3]}))
+    assert main(["compare", a, b, "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "seeds: 3 runs; compare takes one run each" in err[0], err

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from helpers import minicity
-from mainframe.mapfile import decode_map, load_map, map_file
+from mainframe.mapfile import check_speed_limits, decode_map, load_map, map_file
 from minicity.errors import InputError
 
 # P1: east along y = 0, then a left quarter circle; P2: north along x = 1, crossing P1 at (1, 0)
@@ -108,12 +108,36 @@ def _error(text: str) -> InputError:
      "invalid enum value 'maybe' (choose none, yield, stop)"),
     ("P2: {entry: 0.0, length: 2.0", "P2: {entry: 1.5, length: 0.5", "zones.z.paths.P2",
      "inside the zone on P1 but not on P2"),
+    ("length: 2.0}\n  b:", "length: 2.0, speed_limit: 0}\n  b:", "segments.a.speed_limit",
+     "must be positive, got 0"),
+    ("zones:\n  z:\n", "zones:\n  z:\n    kind: roundabout-ish\n", "zones.z.kind",
+     "choose roundabout, intersection"),
+    ("sign: yield}\n", "sign: yield}\n  z2:\n    paths:\n      P1: {entry: 2.0, length: 0.7}\n",
+     "zones.z2.paths.P1", "overlaps zone z on path P1"),
 ])
 def test_mistakes_name_field_and_reason(old: str, new: str, field: str, reason: str) -> None:
     assert old in GOOD
     err = _error(GOOD.replace(old, new))
     assert err.field == field
     assert reason in err.reason
+
+
+def test_speed_limits_become_zone_local_stretches_and_are_checked() -> None:
+    """A limited segment inside a zone is the planner's stretch (zone-local); one outside the
+    zones' [vmin, vmax] is refused naming the segment."""
+    text = GOOD.replace("b:  {after: a, radius: 0.5, angle: 90}",
+                        "b:  {after: a, radius: 0.5, angle: 90, speed_limit: 0.3}")
+    road = decode_map(text, "m.yaml")
+    zp = road.zones["z"].paths["P1"]
+    assert len(zp.speed_limits) == 1 and zp.speed_limits[0] == pytest.approx((2.0, 2.5, 0.3))
+    assert road.paths["P1"].speed_limit_at(2.2) == 0.3
+    assert road.paths["P1"].speed_limit_at(1.0) == float("inf")
+    assert road.zones["z"].kind == "other"
+    check_speed_limits(road, 0.15, 0.5)
+    with pytest.raises(InputError) as info:
+        check_speed_limits(road, 0.35, 0.5)
+    assert info.value.field == "segments.b.speed_limit"
+    assert "outside the zones' [vmin, vmax] = [0.35, 0.5]" in info.value.reason
 
 
 def test_lanes_driven_both_ways_are_refused() -> None:
@@ -157,7 +181,8 @@ def test_show_writes_a_png(tmp_path: Path) -> None:
 def test_check_prints_a_summary() -> None:
     res = _run("check", "roundabout")
     assert res.returncode == 0, res.stderr
-    for text in ("P1       9.8000 m  closed", "zone roundabout: 3 paths, conflict points: 3",
+    for text in ("P1       9.8000 m  closed",
+                 "zone roundabout (roundabout): 3 paths, conflict points: 3",
                  "merge    P2 s=5.4000  P3 s=3.4000", "near misses", "yield at"):
         assert text in res.stdout
 

@@ -20,7 +20,7 @@ from helpers import examples
 from lab.bench.planner import scenario
 from mainframe import planning
 from mainframe.baseline_solvers import lab_plan, scipy_plan
-from mainframe.feasibility import Limits, feasible_set
+from mainframe.feasibility import Limits, SpeedLimit, feasible_set
 from mainframe.planning import (
     LateralConstraint,
     MergeConstraint,
@@ -123,7 +123,12 @@ def limit_breach(req: PlanRequest, tr: Trajectory, n: int = SAMPLES) -> float:
     """How far [m/s or m/s²] tr leaves the speed/acceleration limits (0 if it does not)."""
     t = _grid(tr.t0, tr.tf, n)
     v, u, lim = _vel(tr, t), 6 * tr.a * (t - tr.t0) + 2 * tr.b, req.limits
-    excess = (lim.vmin - v, v - lim.vmax, lim.umin - u, u - lim.umax)
+    excess = [lim.vmin - v, v - lim.vmax, lim.umin - u, u - lim.umax]
+    for st_ in req.stretches:  # the stretch's own time window, both its ends included
+        lo, hi = max(st_.sa, _pos(tr, tr.t0)), min(st_.sb, _pos(tr, tr.tf))
+        if lo <= hi:
+            ts = _grid(sampled_time_at(tr, lo), sampled_time_at(tr, hi), n)
+            excess.append(_vel(tr, ts) - st_.vmax)
     return max(0.0, *(float(np.max(x)) for x in excess))
 
 
@@ -200,9 +205,15 @@ def requests(draw: st.DrawFn, max_others: int = 10) -> PlanRequest:
                 max(0.0, p_i - near), max(0.0, p_j - near))
             merge.append(MergeConstraint(j, draw(st.floats(0.05, 0.2)), p_i, p_j, near_i,
                                          near_j))
+    stretches = []
+    for _ in range(draw(st.sampled_from([0, 0, 0, 1, 2]))):  # lower limits on stretches (§8)
+        sa = draw(st.floats(0.0, 0.9)) * dist
+        sb = sa + draw(st.floats(0.05, 1.0)) * (dist - sa)
+        cap = limits.vmin + draw(st.floats(0.0, 1.0)) * (limits.vmax - limits.vmin)
+        stretches.append(SpeedLimit(sa, sb, cap))
     return PlanRequest(
         dist, v0, 0.0, limits, sf, rear=tuple(rear), lateral=tuple(lateral), merge=tuple(merge),
-        length=draw(st.floats(0.05, 0.2)),
+        length=draw(st.floats(0.05, 0.2)), stretches=tuple(stretches),
     )  # fmt: skip
 
 
@@ -433,6 +444,23 @@ def test_no_plan_names_the_binding_constraint():
     result = plan(req)
     assert isinstance(result, NoPlan)
     assert result.binding == "rear:0" and "rear:0" in result.reason
+
+
+def test_a_speed_limit_is_met_by_the_sign_and_kept_on_the_stretch():
+    """A 0.25 m/s limit on the zone's last 0.3 m (the speed_reduction map): the minimal T
+    has the car exactly at the limit where the stretch starts, slower after it (v is
+    monotone), and no faster plan keeps it."""
+    lim = SpeedLimit(3.0, 3.3, 0.25)
+    req = PlanRequest(3.3, 0.5, 0.0, TESTBED, PAPER, stretches=(lim,))
+    result = plan(req)
+    assert isinstance(result, Plan) and result.binding == "limit:0"
+    tr = result.trajectory
+    assert tr.velocity(tr.time_at(3.0)) == pytest.approx(0.25, abs=1e-6)
+    assert tr.velocity(tr.tf) < 0.25
+    assert verify(req, candidate(req, result.T - 1e-4)) == "limit:0"
+    # already on the stretch above its limit: no plan, named
+    inside = plan(replace(req, s0=3.1, v0=0.3))
+    assert isinstance(inside, NoPlan) and inside.binding == "limit:0"
 
 
 def test_entry_speed_outside_the_limits_has_no_plan():

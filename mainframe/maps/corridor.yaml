@@ -48,15 +48,18 @@ paths:
 
 zones:
   roundabout:
+    kind: roundabout
     paths:
       E:  {entry_before_conflict: 3.0, exit_after_conflict: 0.5, priority: true}
       RN: {entry_before_conflict: 3.0, exit_after_conflict: 0.5, sign: yield}
   intersection:
+    kind: intersection
     paths:
       E:  &stop {entry_before_conflict: 3.0, exit_after_conflict: 0.5, sign: stop}
       IS: *stop
       IN: *stop
   merge:
+    kind: merge
     paths:
       E:  {entry_before_conflict: 3.0, exit_after_conflict: 1.0, priority: true}
       M:  {entry_before_conflict: 3.0, exit_after_conflict: 1.0, sign: yield}

@@ -49,6 +49,7 @@ paths:
 
 zones:
   intersection:
+    kind: intersection
     paths:
       SN: &approach {entry_before_conflict: 3.0, exit_after_conflict: 0.5, sign: stop}
       SW: *approach

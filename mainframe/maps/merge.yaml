@@ -17,6 +17,7 @@ paths:
 
 zones:
   merge:
+    kind: merge
     paths:
       main: {entry_before_conflict: 3.0, exit_after_conflict: 1.0, priority: true}
       ramp: {entry_before_conflict: 3.0, exit_after_conflict: 1.0, sign: yield}

@@ -40,6 +40,7 @@ paths:
 
 zones:
   roundabout:
+    kind: roundabout
     paths:
       # circulating traffic (P2) has right of way; the baseline puts yield signs on P1, P3
       P1: {entry: 0.0, length: 5.3, sign: yield}
