@@ -38,10 +38,10 @@ from schemas.admin import FaultRule, GilbertElliott
 
 log = logging.getLogger("lab.campaign")
 
-# The links a campaign can disturb, as key expressions under the prefix. The stack has no
-# car-to-car (V2V) traffic: cars talk to the mainframe only, so V2V is not a link here.
+# The links a campaign can disturb, as key expressions under the prefix.
 LINKS: dict[str, tuple[str, ...]] = {
     "v2i": ("vehicle/*/reference", "vehicle/*/status"),  # mainframe ↔ cars
+    "v2v": ("vehicle/*/v2v",),  # car ↔ car: a platoon's feed-forward
     "mocap": ("mocap/*", "scene/*"),  # the mocap bridge → the agents and the mainframe
     "station": ("vehicle/*/manual",),  # driver stations → their cars
 }
@@ -252,11 +252,15 @@ def table(report: dict[str, Any]) -> str:
     if "penetration" in report:
         return share_table(report)
 
+    platoon = any(e["summary"].get("amplification_ratio") is not None
+                  for e in report["cells"])  # a platoon's string stability per cell
     head = [f"# {report['scenario']} campaign ({report['mode']}; links "
             f"{', '.join(report['links'])}; seeds {report['seeds']})", "",
             "| delay ms | loss | burst | collisions | min gap m | vmin m/s | vavg m/s | "
-            "throughput loss % | stops | completed | exit RMSE % | J m²/s³ | safety stops |",
-            "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+            "throughput loss % | stops | completed | exit RMSE % | J m²/s³ | safety stops |"
+            + (" amplification |" if platoon else ""),
+            "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
+            + ("---:|" if platoon else "")]
     rows = []
     for e in report["cells"]:
         s = e["summary"]
@@ -265,7 +269,8 @@ def table(report: dict[str, Any]) -> str:
                     f"{_num(s['vavg'], '.3f')} | {_num(e['throughput_loss_pct'], '.1f')} | "
                     f"{s['stops']} | {s.get('completed', '-')} | "
                     f"{_num(s['exit_time_rmse_pct'], '.2f')} | "
-                    f"{_num(s.get('energy_actual'), '.4f')} | {len(e['stopped'])} |")
+                    f"{_num(s.get('energy_actual'), '.4f')} | {len(e['stopped'])} |"
+                    + (f" {_num(s.get('amplification_ratio'), '.3f')} |" if platoon else ""))
     return "\n".join(head + rows)
 
 

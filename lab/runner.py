@@ -354,6 +354,7 @@ def run_processes(scenario: Scenario, world: World, seed: int, mocap_cfg: Path, 
     road = scenario.road.source
     procs = [Proc("mocap", "mocap", "mocap", ("mocap", str(mocap_cfg), "--id", "mocap"))]
     alone = [v for v in spec.vehicles if v.physical or v.human or per_process == 1]
+    v2v = ("--v2v",) if any(v.follow is not None for v in spec.vehicles) else ()
     for v in alone:
         i = spec.vehicles.index(v)
         cav = world.cavs[v.id]
@@ -366,7 +367,7 @@ def run_processes(scenario: Scenario, world: World, seed: int, mocap_cfg: Path, 
             if v.physical and v.can_interface and v.can_channel else ()
         seat = ("--station", f"st{v.id}") if v.human else ()
         procs.append(Proc(f"agent{v.id}", "agent", v.id,
-                          ("agent", "--car", v.id, "--map", road, *bus, *seat)))
+                          ("agent", "--car", v.id, "--map", road, *bus, *seat, *v2v)))
         if v.human:  # the scripted human at its station, pulling away at its start time
             procs.append(Proc(f"station{v.id}", "station", f"st{v.id}", (
                 "drive", "--car", v.id, "--station", f"st{v.id}", "--map", road,
@@ -387,7 +388,7 @@ def run_processes(scenario: Scenario, world: World, seed: int, mocap_cfg: Path, 
             "--seed", str(seed * 1000 + j),
             "--car-model", ",".join(scenario.car_model(v) for v in group)), ids))
         procs.append(Proc(f"agents{name}", "agent", ids[0],
-                          ("agent", "--car", ",".join(ids), "--map", road), ids))
+                          ("agent", "--car", ",".join(ids), "--map", road, *v2v), ids))
     for i, d in enumerate(spec.drones):
         procs.append(Proc(f"drone{d.id}", "emulator", f"drone{d.id}", (
             "drone-emulator", "--drone", d.id, "--x", str(d.x), "--y", str(d.y),
@@ -587,6 +588,9 @@ def combine(summaries: list[dict[str, Any]]) -> dict[str, Any]:
         "mean_delay_s": mean("mean_delay_s"),
         "stops_all": sum(values("stops_all")),
         "energy_all_mean": mean("energy_all_mean"),
+        **{k: max(values(k), default=None) for k in ("limit_excess_max",
+                                                     "amplification_ratio")
+           if any(k in s for s in summaries)},
         **({k: min(values(k), default=None) for k in ("human_gap_min_m",
             "human_following_gap_min_m")} if any("human_gap_min_m" in s for s in summaries)
            else {}),

@@ -41,6 +41,7 @@ class ZoneCar:
     gap: float = float("inf")  # [m] net gap to the car ahead in its lane (inf: none)
     v_lead: float = 0.0  # [m/s] speed of that car
     length: float = 0.1  # [m]
+    v0: float = float("inf")  # [m/s] its own desired speed, if below the controller's
 
 
 def in_merging_zone(car: ZoneCar, zp: ZonePath) -> bool:
@@ -49,17 +50,16 @@ def in_merging_zone(car: ZoneCar, zp: ZonePath) -> bool:
     return b > a and car.s > a and car.s - car.length < b
 
 
-def limited(idm: IdmParams, zp: ZonePath, s: float) -> IdmParams:
-    """`idm` with its desired speed lowered to a speed limit the front is on (zone-local s):
-    a driver obeys the sign when passing it, brakes there."""
-    for sa, sb, lim in zp.speed_limits:
-        if sa <= s <= sb and lim < idm.v0:
-            return replace(idm, v0=lim)
-    return idm
+def limited(idm: IdmParams, zp: ZonePath, s: float, v0: float = float("inf")) -> IdmParams:
+    """`idm` with its desired speed lowered to a speed limit the front is on (zone-local s)
+    — a driver obeys the sign when passing it, brakes there — or to the car's own `v0`."""
+    top = min((lim for sa, sb, lim in zp.speed_limits if sa <= s <= sb), default=v0)
+    top = min(top, v0)
+    return replace(idm, v0=top) if top < idm.v0 else idm
 
 
 def _follow(car: ZoneCar, zp: ZonePath, idm: IdmParams) -> float:
-    return acceleration(car.v, car.gap, car.v_lead, limited(idm, zp, car.s))
+    return acceleration(car.v, car.gap, car.v_lead, limited(idm, zp, car.s, car.v0))
 
 
 def _hold(car: ZoneCar, zp: ZonePath, line: float, idm: IdmParams) -> float:

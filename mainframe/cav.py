@@ -9,7 +9,8 @@ Modes:
   release  constant acceleration from rest to its entry speed, then cruise, so that it enters
            its first zone at `release_s` (one cubic, extrapolated at its final speed); behind
            a car that has stopped it turns to cruise
-  cruise   IDM behind its leader outside zones
+  cruise   IDM behind its leader outside zones; a platoon member (`follow`) close behind it
+           hands the following to its agent's cooperative law (a `follow` reference)
   zone     following its coordinator's plan (optimal controller)
   baseline the zone's yield/stop controller (baseline controller)
   fallback no feasible plan: stop before the zone entry (short of the car ahead), then retry
@@ -54,13 +55,15 @@ REJOIN_FALLBACK_M = 1.0  # [m] a car handed back this close before a zone starts
 REPLAN_ACCEL = 0.3  # [m/s²] the run-up to a plan from inside the zone, to its start speed …
 REPLAN_LEAD_S = 0.2  # [s] … at least this long: the plan reaches the agent before it starts
 REPLAN_REST_M = 0.3  # [m] closer than this to the exit a car yields out rather than re-plans
+FOLLOW_RANGE_M = 0.9  # [m] a platoon member this near its car ahead lets its agent follow …
+FOLLOW_END_M = 2.0  # [m] … until this far before a zone: IDM opens the gap a plan needs
 
 
 @dataclass(frozen=True, slots=True)
 class Ref:
     """A reference for the agent, in the message's terms (times in Unix ns)."""
 
-    kind: Literal["trajectory", "speed", "stop"]
+    kind: Literal["trajectory", "speed", "follow", "stop"]
     path: str
     valid_until_ns: int = 0  # set when sent (`CavCore.step`)
     s0: float = 0.0  # trajectory: rear-axle s at τ = 0
@@ -73,6 +76,9 @@ class Ref:
     speed: float = 0.0  # speed: set-point and feed-forward acceleration
     accel: float = 0.0
     stop_s: float | None = None  # stop: rear-axle s to stop at
+    leader: str = ""  # follow: the car ahead (and `speed`: the most it drives) …
+    headway_s: float = 0.0  # … its time gap [s] …
+    standstill_m: float = 0.0  # … and its body gap at rest [m]
 
     def position(self, t_ns: int) -> float:
         """A trajectory's rear-axle s at t (unwrapped): its start before t0, its final speed
@@ -158,6 +164,11 @@ class CavParams:
     retry_s: float = 0.5  # [s] between plan attempts in fallback
     replan_s: float = 0.25  # [s] between plan attempts from inside the zone while yielding
     improve_s: float = 1.0  # [s] between asks for a faster plan while one waits for a human
+    follow: str | None = None  # a platoon member: outside zones its agent follows this car
+    headway_s: float = 0.6  # [s] … at this time gap (CACC, vehicle_agent/cacc.py)
+    standstill_m: float = 0.1  # [m] … and this body gap at rest
+    dip: tuple[int, int, float, float] | None = None  # (from, to [ns], speed [m/s], decel
+    # [m/s²]): a speed disturbance, eased into
 
 
 @dataclass(slots=True)
@@ -216,8 +227,11 @@ class CavCore:
     def _idm_here(self) -> IdmParams:
         """IDM with its desired speed lowered to the limit where the front is (a limit sign
         is obeyed when passed: what a driver does, and the baseline of a speed-reduction
-        zone; a plan has the car at the limit before it)."""
+        zone; a plan has the car at the limit before it), or by a scenario's disturbance."""
         lim = self.path.speed_limit_at(self.front)
+        dip = self.params.dip
+        if dip is not None and dip[0] <= self._last_ns < dip[1]:
+            lim = min(lim, dip[2])
         if lim >= self.idm.v0:
             return self.idm
         p = self._limited.get(lim)
@@ -402,7 +416,7 @@ class CavCore:
             seen = ((self.pose_ns - self.epoch_ns) / NS, self.path.delta(self.zone.entry,
                                                                          self.front))
         return PlanQuery(self.id, self.path_id, (t0_ns - self.epoch_ns) / NS, v0,
-                         self.params.length, s0, seen)
+                         self.params.length, s0, seen, self.params.vmax)
 
     def _adopt(self, z: ZoneOnPath, answer: PlanAnswer) -> Ref:
         """The coordinator's plan as the car's, kept as the answer too (`_improve`)."""
@@ -647,9 +661,29 @@ class CavCore:
             if ref is not None or self.mode != "cruise":
                 return ref
         gap, v_lead = others.leader(self)
+        if self.params.follow is not None and self.mode == "cruise" and gap < FOLLOW_RANGE_M \
+                and (self.zone is None or self.ahead(self.zone.entry) > FOLLOW_END_M):
+            return self._follow_ref()
         if self.mode == "parked":
             gap = min(gap, self._park_gap())
-        return self._speed_ref(acceleration(self._v_cmd, gap, v_lead, self._idm_here()), dt)
+        a = acceleration(self._v_cmd, gap, v_lead, self._idm_here())
+        dip = self.params.dip
+        if dip is not None and dip[0] <= now_ns < dip[1] and gap == math.inf:
+            a = max(a, -dip[3])  # a driver easing off, not IDM's hard brake at a lower v0
+        return self._speed_ref(a, dt)
+
+    def _follow_ref(self) -> Ref | None:
+        """A platoon member behind its leader: its agent's own law does the following (the
+        reference is renewed as it stands; None: the one in force is it)."""
+        p = self.params
+        assert p.follow is not None
+        ref = Ref("follow", self.path_id, leader=p.follow, headway_s=p.headway_s,
+                  standstill_m=p.standstill_m, speed=self._idm_here().v0)
+        cur = self._current
+        self._v_cmd = self.v  # IDM takes over from the car's speed if the platoon breaks
+        if cur == ref:
+            return None
+        return ref
 
     def _baseline(self, now_ns: int, others: Others, dt: float) -> Ref | None:
         z = self.zone

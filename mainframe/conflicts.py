@@ -388,7 +388,9 @@ class _ZoneBuilder:
         found.sort(key=lambda c: (self.order.index(c.path_i), c.s_i))
         out = tuple(replace(c, node=f"n{i + 1}", near_i=self.near(c.path_i, c.s_i, c.path_j,
                                                                    c.kind, spans),
-                            near_j=self.near(c.path_j, c.s_j, c.path_i, c.kind, spans))
+                            near_j=self.near(c.path_j, c.s_j, c.path_i, c.kind, spans),
+                            clear_i=self.clear(c.path_i, c.s_i, c.path_j, c.kind, spans),
+                            clear_j=self.clear(c.path_j, c.s_j, c.path_i, c.kind, spans))
                     for i, c in enumerate(found))
         zpaths = {ps.path: self.zone_path(ps, spans, out) for ps in self.spec.paths}
         return Zone(self.spec.id, zpaths, out, self.spec.kind)
@@ -476,6 +478,15 @@ class _ZoneBuilder:
             return None
         entry, length = spans[pid]
         return _walk(_distance_along(self.paths[pid], entry, self.paths[other]), s, -1.0, length)
+
+    def clear(self, pid: str, s: float, other: str, kind: str,
+              spans: dict[str, tuple[float, float]]) -> float | None:
+        """Zone-local s where `pid`, leaving a diverge at s, is first CLEARANCE away from
+        `other` (None for a cross or a merge)."""
+        if kind != "diverge":
+            return None
+        entry, length = spans[pid]
+        return _walk(_distance_along(self.paths[pid], entry, self.paths[other]), s, 1.0, length)
 
     def reach(self, pid: str, spans: dict[str, tuple[float, float]],
               conflicts: tuple[Conflict, ...]) -> tuple[float, float]:

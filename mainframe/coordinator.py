@@ -82,6 +82,7 @@ class PlanQuery:
     s0: float = 0.0  # [m] front bumper from the zone entry at t0
     seen: tuple[float, float] | None = None  # (t [s], front s [m]) where it is now: which
     # uncontrolled cars are ahead of it in its lane (None: from t0 back at v0)
+    vmax: float | None = None  # [m/s] the car's own top speed, if below the zone's
 
 
 @dataclass(frozen=True, slots=True)
@@ -404,18 +405,23 @@ class Coordinator:
             elif (others and con.s_i > s0 and not _joined_before(self.zone, query.path, con)):
                 # diverge of lanes shared from the zone entry (after a merge inside the zone,
                 # the merge constraint already orders the two and keeps them apart)
+                # side by side they still touch after the point: the lane is shared until the
+                # car ahead is clear of the other path (a lane change starting there)
                 on_lane = [o for o in others if o.trajectory.d < con.s_j]
                 back: list[_Follower] = []
                 last_s, last = self._nearest_ahead(query, on_lane, shift, back)
-                followers += [_Follower(f.plan, f.offset, con.s_i) for f in back]
+                mine = con.s_i if con.clear_i is None else con.clear_i
+                theirs = con.s_j if con.clear_j is None else con.clear_j
+                followers += [_Follower(f.plan, f.offset, mine) for f in back]
                 if last is not None and last_s < ahead_s:  # farther ones are ahead of `ahead`
                     names[f"rear:{len(rear)}"] = f"rear:{last.vehicle}@{con.node}"
-                    rear.append(RearConstraint(last.trajectory, last.length, shift, con.s_j))
+                    rear.append(RearConstraint(last.trajectory, last.length, shift, theirs))
         request = PlanRequest(
             S=length_s,
             v0=query.v0,
             t0=t0,
-            limits=self.limits,
+            limits=self.limits if query.vmax is None or query.vmax >= self.limits.vmax
+            else replace(self.limits, vmax=max(query.vmax, self.limits.vmin)),
             safety=self.safety,
             rear=tuple(rear),
             lateral=tuple(lateral),

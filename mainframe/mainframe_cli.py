@@ -209,7 +209,7 @@ class Mainframe:
             seen = ((q.seen_ns - world.epoch_ns) / NS, q.seen_s)
         answer, us = world.plan(zone, PlanQuery(q.vehicle, q.path,
                                                 (q.t0_ns - world.epoch_ns) / NS, q.v0, q.length,
-                                                q.s0, seen))
+                                                q.s0, seen, q.vmax))
         with self.lock:
             self.plans += 1
         return answer_message(answer, world.epoch_ns, us)
@@ -222,7 +222,7 @@ class Mainframe:
         msg = PlanQueryMsg(query.vehicle, query.path, epoch + round(query.t0 * NS), query.v0,
                            query.length, query.s0,
                            None if seen is None else epoch + round(seen[0] * NS),
-                           None if seen is None else seen[1])
+                           None if seen is None else seen[1], query.vmax)
         try:
             a = self.link.request_one(PLAN, msg, timeout_s=0.5, zone=zone)
         except LinkError as exc:

@@ -6,7 +6,7 @@ from mainframe.cav import NS, Event, Ref
 from mainframe.coordinator import PlanAnswer
 from schemas.header import Header
 from schemas.mainframe import PlanAnswerMsg, ZoneEvent
-from schemas.vehicle import Reference, SpeedRef, StopRef, TrajectoryRef
+from schemas.vehicle import FollowRef, Reference, SpeedRef, StopRef, TrajectoryRef
 
 
 def reference_message(ref: Ref, header: Header, now_ns: int) -> Reference:
@@ -16,6 +16,9 @@ def reference_message(ref: Ref, header: Header, now_ns: int) -> Reference:
                              ref.tf_ns, ref.a, ref.b, ref.c, ref.d)
     if ref.kind == "speed":
         return SpeedRef(header, now_ns, ref.valid_until_ns, ref.path, ref.speed, ref.accel)
+    if ref.kind == "follow":
+        return FollowRef(header, now_ns, ref.valid_until_ns, ref.path, ref.leader, ref.headway_s,
+                         ref.standstill_m, ref.speed)
     return StopRef(header, now_ns, ref.path, ref.stop_s)
 
 

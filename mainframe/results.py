@@ -26,6 +26,7 @@ from typing import Any
 from mainframe import energy
 from mainframe.feasibility import feasible_set
 from mainframe.human_gaps import human_gaps
+from mainframe.platoon import string_stability
 from mainframe.scenario import Scenario
 from mainframe.traffic import STOP_SPEED, Sample, crossing, stops, traffic
 from minicity import runlog
@@ -237,6 +238,9 @@ def compute(scenario: Scenario, log: RunLog, mode: str, seed: int) -> dict[str, 
     })
     flow, zones = traffic(scenario, samples_of(log), log.epoch_ns)
     summary.update(flow)
+    strings = string_stability(scenario, samples_of(log), log.epoch_ns)
+    if strings is not None:
+        summary["amplification_ratio"] = strings["amplification_ratio"]
     if log.truth and log.measured:
         _, check = _score(scenario, log, log.truth)
         summary["truth"] = {k: check[k] for k in TRUTH_CHECK if k in check}
@@ -249,6 +253,8 @@ def compute(scenario: Scenario, log: RunLog, mode: str, seed: int) -> dict[str, 
         "zones": zones,
         "summary": summary,
     }
+    if strings is not None:
+        out["platoon"] = strings
     if any(d.deliver_to for d in scenario.spec.drones):
         out["delivery"] = delivery(log)
     if log.faults:

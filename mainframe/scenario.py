@@ -78,6 +78,25 @@ class DriverSpec(msgspec.Struct, forbid_unknown_fields=True, frozen=True):
     replay: str | None = None  # a recorded session (MCAP): the person's speed, driven again
 
 
+class FollowSpec(msgspec.Struct, forbid_unknown_fields=True, frozen=True):
+    """A platoon member: outside zones its agent follows `leader` with a cooperative law on
+    the leader's V2V state (vehicle_agent/cacc.py)."""
+
+    leader: str
+    headway_s: float = 0.6  # [s] time gap at speed
+    standstill_m: float = 0.1  # [m] body gap at rest
+
+
+class DisturbanceSpec(msgspec.Struct, forbid_unknown_fields=True, frozen=True):
+    """A speed dip outside zones: from `at_s` (after the run's epoch) for `for_s` the car
+    wants no more than `speed` — the test of a platoon's string stability."""
+
+    at_s: float
+    for_s: float
+    speed: float
+    decel: float = 0.3  # [m/s²] how hard it slows to `speed`
+
+
 class VehicleSpec(msgspec.Struct, forbid_unknown_fields=True):
     id: str
     path: str
@@ -90,6 +109,9 @@ class VehicleSpec(msgspec.Struct, forbid_unknown_fields=True):
     can_channel: str | None = None  # e.g. can0
     passes: int = 1  # control-zone passes to record before it parks
     car_model: CarModel | None = None  # an emulated car's model (default: the scenario's)
+    vmax: float | None = None  # [m/s] its own top speed, below the zones' (a slow car)
+    follow: FollowSpec | None = None  # a platoon member outside zones
+    disturbance: DisturbanceSpec | None = None  # a speed dip outside zones
 
 
 class DroneSpec(msgspec.Struct, forbid_unknown_fields=True):
@@ -280,7 +302,11 @@ def _check(spec: ScenarioFile, road: RoadMap, source: str) -> None:
                              f"no path {v.path!r} in map {road.name}")
         if not any(v.path in z.paths for z in road.zones.values()):
             raise InputError(source, f"{where}.path", f"path {v.path!r} is in no control zone")
-        if not spec.limits.vmin <= v.entry_speed <= spec.limits.vmax:
+        if v.vmax is not None and not spec.limits.vmin <= v.vmax <= spec.limits.vmax:
+            raise InputError(source, f"{where}.vmax", f"{v.vmax} is outside the zones' "
+                             f"[vmin, vmax] = [{spec.limits.vmin:g}, {spec.limits.vmax:g}]")
+        top = spec.limits.vmax if v.vmax is None else v.vmax
+        if not spec.limits.vmin <= v.entry_speed <= top:
             raise InputError(source, f"{where}.entry_speed",
                              f"{v.entry_speed} is outside [vmin, vmax]")
         if v.physical and not (v.can_interface and v.can_channel):
@@ -291,6 +317,21 @@ def _check(spec: ScenarioFile, road: RoadMap, source: str) -> None:
                              "car_model is for emulated cars")
         if v.driver is not None:
             _check_driver(v.driver, v.human, source, f"{where}.driver")
+        if v.follow is not None:
+            f = v.follow
+            if f.leader == v.id or f.leader not in {u.id for u in spec.vehicles}:
+                raise InputError(source, f"{where}.follow.leader", f"no other vehicle "
+                                 f"{f.leader!r}")
+            if v.human:
+                raise InputError(source, f"{where}.follow", "a human car is not automated")
+            if not (0.1 <= f.headway_s <= 5.0 and 0.0 <= f.standstill_m <= 1.0):
+                raise InputError(source, f"{where}.follow", "headway_s must be in [0.1, 5] s "
+                                 "and standstill_m in [0, 1] m")
+        d = v.disturbance
+        if d is not None and not (d.at_s >= 0.0 and d.for_s > 0.0 and 0.0 <= d.speed
+                                  and 0.0 < d.decel <= 2.0):
+            raise InputError(source, f"{where}.disturbance", "needs at_s ≥ 0, for_s > 0, "
+                             "speed ≥ 0 and decel in (0, 2] m/s²")
         if v.physical and not spec.mocap.system:
             raise InputError(source, "mocap.system", "a physical vehicle needs a real mocap "
                              "system (motioncapture backend, e.g. vicon)")

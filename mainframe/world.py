@@ -17,6 +17,7 @@ import math
 import threading
 import time
 from collections.abc import Iterable
+from dataclasses import replace
 from typing import Literal
 
 from mainframe.baselines import Baseline, ZoneCar, baseline_for
@@ -78,15 +79,25 @@ class World:
                 path = sc.road.paths[v.path]
                 entry = min(z.paths[v.path].entry_s for z in sc.road.zones.values()
                             if v.path in z.paths)
+                top = spec.limits.vmax if v.vmax is None else v.vmax
                 params = CavParams(controller=spec.controller, vmin=spec.limits.vmin,
-                                   vmax=spec.limits.vmax, passes=v.passes)
+                                   vmax=top, passes=v.passes)
+                if v.follow is not None:
+                    params.follow = v.follow.leader
+                    params.headway_s, params.standstill_m = (v.follow.headway_s,
+                                                             v.follow.standstill_m)
+                if v.disturbance is not None:
+                    d = v.disturbance
+                    params.dip = (epoch_ns + int(d.at_s * NS),
+                                  epoch_ns + int((d.at_s + d.for_s) * NS), d.speed, d.decel)
+                idm = sc.idm if sc.idm.v0 <= top else replace(sc.idm, v0=top)
                 run_up = spec.stage_m + first.entry_speed * (v.release_s - first.release_s)
                 stage_s = path.wrap(entry - params.front_offset - run_up)
                 if not path.closed and stage_s < 0.0:
                     raise InputError(sc.source, f"vehicles[{v.id}]", f"needs {-stage_s:.2f} m "
                                      f"more road before its first zone on path {v.path}")
                 self.cavs[v.id] = CavCore(
-                    v.id, v.path, sc.road, sc.idm, params, epoch_ns=epoch_ns,
+                    v.id, v.path, sc.road, idm, params, epoch_ns=epoch_ns,
                     start_ns=epoch_ns + int(start_s * NS),
                     release_ns=epoch_ns + int(v.release_s * NS),
                     entry_speed=first.entry_speed, stage_s=stage_s, s=stage_s,
@@ -346,7 +357,8 @@ class World:
                 continue
             s_local = -cav.ahead(z.entry)
             gap, v_lead = self.leader(cav)
-            yield ZoneCar(cav.id, cav.path_id, s_local, cav.v, gap, v_lead, cav.params.length)
+            yield ZoneCar(cav.id, cav.path_id, s_local, cav.v, gap, v_lead, cav.params.length,
+                          cav.idm.v0)
 
     def done(self) -> bool:
         done, total = self.progress()

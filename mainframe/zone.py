@@ -51,6 +51,8 @@ class Conflict:
     y: float = 0.0
     near_i: float | None = None  # [m] zone-local s on path_i; None: s_i (a diverge)
     near_j: float | None = None  # [m] the same on path_j
+    clear_i: float | None = None  # [m] a diverge: where path_i is first CLEARANCE away from
+    clear_j: float | None = None  # path_j after the point (cars side by side touch before)
 
 
 @dataclass(frozen=True, slots=True)
@@ -70,5 +72,5 @@ class Zone:
                 out.append(c)
             elif c.path_j == path:
                 out.append(Conflict(c.node, c.kind, c.path_j, c.s_j, c.path_i, c.s_i, c.x, c.y,
-                                    c.near_j, c.near_i))
+                                    c.near_j, c.near_i, c.clear_j, c.clear_i))
         return out

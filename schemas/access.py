@@ -32,6 +32,7 @@ from schemas.keys import (
     STATION_STATUS,
     STATUS,
     TRUTH,
+    V2V,
     VIZ_POSE,
     VIZ_SCENE,
     VIZ_TF,
@@ -66,7 +67,7 @@ def may_publish(p: Principal) -> list[tuple[Topic[Any], dict[str, str]]]:
             return [(REFERENCE, {}), (ESTOP, {}), (ZONE_EVENT, {}),
                     (MAINFRAME_STATUS, {}), (DRONE_COMMAND, {}), (VIZ_SCENE, {"name": "map"})]
         case "agent":
-            return [(STATUS, {"car": p.id})]
+            return [(STATUS, {"car": p.id}), (V2V, {"car": p.id})]  # its own state only
         case "station":  # station ids are st<car>: it drives that car only
             return [(MANUAL, {"car": p.id.removeprefix("st")}),
                     (STATION_STATUS, {"station": p.id}), (ESTOP, {})]

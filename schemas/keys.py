@@ -98,6 +98,9 @@ SCENE = Topic("scene/{bridge}", type=vehicle.MocapScene, schema_name="minicity.M
               reliable=False)
 REFERENCE = Topic("vehicle/{car}/reference", type=vehicle.Reference,
                   schema_name="minicity.Reference", reliable=False, express=True)
+# Car to car: a follower's feed-forward (express: the law is only as good as it is fresh).
+V2V = Topic("vehicle/{car}/v2v", type=vehicle.V2VState, schema_name="minicity.V2VState",
+            reliable=False, express=True)
 STATUS = Topic("vehicle/{car}/status", type=vehicle.VehicleStatus,
                schema_name="minicity.VehicleStatus", reliable=False)
 MANUAL = Topic("vehicle/{car}/manual", type=vehicle.ManualCommand,
@@ -152,6 +155,7 @@ TOPICS: tuple[Topic[Any], ...] = (
     MOCAP,
     SCENE,
     REFERENCE,
+    V2V,
     STATUS,
     MANUAL,
     ESTOP,

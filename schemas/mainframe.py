@@ -21,6 +21,7 @@ class PlanQueryMsg(msgspec.Struct):
     s0: NonNeg = 0.0  # [m] front bumper from the zone entry at t0
     seen_ns: TimeNs | None = None  # where the car is now: when …
     seen_s: Real | None = None  # [m] … its front bumper was here, from the zone entry
+    vmax: NonNeg | None = None  # [m/s] the car's own top speed, if below the zone's
 
 
 class PlanAnswerMsg(msgspec.Struct):

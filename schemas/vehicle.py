@@ -89,6 +89,20 @@ class SpeedRef(msgspec.Struct, tag="speed"):
     accel: Real = 0.0  # [m/s²] feed-forward
 
 
+class FollowRef(msgspec.Struct, tag="follow"):
+    """Follow `leader` along `path` at a time headway (a platoon): the car's own
+    cooperative car-following law on the gap it measures and the leader's V2V state."""
+
+    header: Header
+    valid_from_ns: TimeNs
+    valid_until_ns: TimeNs
+    path: Ident
+    leader: Ident  # the car ahead, whose V2V state it listens to
+    headway_s: Annotated[float, msgspec.Meta(gt=0.0, le=5.0)]  # [s] time gap at speed
+    standstill_m: NonNeg  # [m] body gap at rest
+    speed: NonNeg  # [m/s] the most it drives (its desired speed on a free road)
+
+
 class StopRef(msgspec.Struct, tag="stop"):
     """Stop along `path`, at `stop_s` if given, else as soon as comfortably possible."""
 
@@ -99,7 +113,19 @@ class StopRef(msgspec.Struct, tag="stop"):
     reason: str = ""
 
 
-Reference = TrajectoryRef | SpeedRef | StopRef
+Reference = TrajectoryRef | SpeedRef | FollowRef | StopRef
+
+
+class V2VState(msgspec.Struct):
+    """A car's own state for the cars around it (V2V, at 20 Hz): what a follower's
+    cooperative law feeds forward — the acceleration it commands, before its car shows it."""
+
+    header: Header
+    car: Ident
+    path: str
+    s: Real  # [m] rear axle along its path
+    v: NonNeg  # [m/s] over the ground
+    a: Real  # [m/s²] the acceleration it commands now
 
 Mode = Literal["idle", "auto", "manual", "stopping", "estop", "fault"]
 # How imperfect an emulated car is: `ideal` or as the lab's real ones (docs/car_model.md).

@@ -1,6 +1,7 @@
 """A process for the access-control tests: `sub CONFIG` counts what reaches car 7 (manual
-commands, references, e-stops) by sender and prints it as JSON on SIGTERM; `pub CONFIG KIND ID
-WHAT` sends 20 messages of WHAT (manual7, reference7, estop) as that process."""
+commands, references, e-stops, every car's V2V state) by sender and prints it as JSON on
+SIGTERM; `pub CONFIG KIND ID WHAT` sends 20 messages of WHAT (manual7, reference7, estop,
+v2v<car>) as that process."""
 
 from __future__ import annotations
 
@@ -14,8 +15,8 @@ from collections import Counter
 from minicity.config import LinkConfig, load_file
 from minicity.errors import LinkError
 from minicity.link import Link
-from schemas.keys import ESTOP, MANUAL, REFERENCE
-from schemas.vehicle import EStop, ManualCommand, SpeedRef
+from schemas.keys import ESTOP, MANUAL, REFERENCE, V2V
+from schemas.vehicle import EStop, ManualCommand, SpeedRef, V2VState
 
 
 def main() -> int:
@@ -34,7 +35,8 @@ def subscribe(config: LinkConfig) -> int:
     done = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: done.set())
     with Link(config, "agent", "7") as link:
-        for topic, params in ((MANUAL, {"car": "7"}), (REFERENCE, {"car": "7"}), (ESTOP, {})):
+        for topic, params in ((MANUAL, {"car": "7"}), (REFERENCE, {"car": "7"}), (ESTOP, {}),
+                              (V2V, {})):
             link.subscribe(topic, lambda m, t=topic.pattern: got.update(
                 [f"{t}<-{m.header.source}"]), **params)
         link.ready()
@@ -53,6 +55,10 @@ def publish(config: LinkConfig, kind: str, id_: str, what: str) -> int:
             pub = link.publisher(REFERENCE, car="7")
             make = lambda: SpeedRef(pub.header(), time.time_ns(), time.time_ns() + 10**9,  # noqa: E731
                                     "P1", 0.2)
+        elif what.startswith("v2v"):  # a car's V2V state, as the car it names
+            car = what[3:]
+            pub = link.publisher(V2V, car=car)
+            make = lambda: V2VState(pub.header(), car, "P1", 1.0, 0.3, 0.0)  # noqa: E731
         else:
             pub = link.publisher(ESTOP)
             make = lambda: EStop(pub.header(), False, "test")  # noqa: E731

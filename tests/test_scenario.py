@@ -66,6 +66,9 @@ def test_a_crossing_outside_every_zone_is_refused(tmp_path):
     ("map: merge\nvehicles: [{id: '1', path: main, release: 3}]\n", "vehicles[0]"),
     ("map: merge\nduration_s: soon\nvehicles: []\n", "duration_s"),
     ("map: merge\ncontroller: magic\nvehicles: []\n", "controller"),
+    ("map: merge\nvehicles: [{id: '1', path: main, vmax: 0.9}]\n", "vehicles[0].vmax"),
+    ("map: merge\nvehicles: [{id: '1', path: main, vmax: 0.2, entry_speed: 0.3}]\n",
+     "vehicles[0].entry_speed"),
 ])
 @pytest.mark.hil
 def test_malformed_scenarios_are_one_line_with_exit_code_2(tmp_path, body, field):

@@ -55,10 +55,12 @@ def test_the_router_admits_each_role_only_its_own_publications(lab):
     sec, group, router = lab
     car = node(group, sec, "car7", "sub", "agent-7.yaml")
     car.wait_output("ready", 20)
-    tries = [  # (credentials, as kind/id, what) — the first three allowed, the rest denied
+    tries = [  # (credentials, as kind/id, what) — the first four allowed, the rest denied
         ("station-st7.yaml", "station", "st7", "manual7"),
         ("mainframe-main.yaml", "mainframe", "main", "reference7"),
         ("station-st3.yaml", "station", "st3", "estop"),
+        ("agent-3.yaml", "agent", "3", "v2v3"),  # its own state to the cars around it
+        ("agent-3.yaml", "agent", "3", "v2v7"),  # another car's: a forged leader
         ("station-st3.yaml", "station", "st3", "manual7"),  # another car's station
         ("agent-3.yaml", "agent", "3", "reference7"),  # only the mainframe sends references
         ("agent-3.yaml", "agent", "3", "estop"),  # e-stop: the mainframe and stations only
@@ -73,7 +75,8 @@ def test_the_router_admits_each_role_only_its_own_publications(lab):
     got = json.loads(car.stdout().splitlines()[-1])
     assert got == {"vehicle/{car}/manual<-station/st7": 20,
                    "vehicle/{car}/reference<-mainframe/main": 20,
-                   "estop<-station/st3": 20}, got
+                   "estop<-station/st3": 20,
+                   "vehicle/{car}/v2v<-agent/3": 20}, got
     assert router.returncode() is None
 
 

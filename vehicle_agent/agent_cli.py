@@ -33,8 +33,16 @@ from minicity.host import Host
 from minicity.link import Link, Publisher
 from minicity.shell import setup_logging, stop_event
 from minicity.stats import percentile
-from schemas.keys import ESTOP, MANUAL, MOCAP, REFERENCE, SCENE, STATUS
-from schemas.vehicle import EStop, ManualCommand, MocapPose, MocapScene, Reference, VehicleStatus
+from schemas.keys import ESTOP, MANUAL, MOCAP, REFERENCE, SCENE, STATUS, V2V
+from schemas.vehicle import (
+    EStop,
+    ManualCommand,
+    MocapPose,
+    MocapScene,
+    Reference,
+    V2VState,
+    VehicleStatus,
+)
 from vehicle_agent.bus import open_car_bus
 from vehicle_agent.fleet import car_ids
 from vehicle_agent.onboard import (
@@ -48,6 +56,7 @@ from vehicle_agent.step_rule import CONTROL_HZ, StepRule
 
 log = logging.getLogger("minicity.agent")
 STATUS_PERIOD_NS = 100_000_000  # 10 Hz
+V2V_PERIOD_NS = 50_000_000  # 20 Hz
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -59,6 +68,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="control rate [Hz], 50–100")
     parser.add_argument("--vesc-id", type=Integer(0, 255), default=1)
     parser.add_argument("--station", help="the driver station allowed to drive this car")
+    parser.add_argument("--v2v", action="store_true",
+                        help="talk V2V: broadcast its state, listen to the cars' (platoons)")
     parser.add_argument("--can-interface", help="python-can interface (default: emulated bus)")
     parser.add_argument("--can-channel", help="python-can channel (default car<id>)")
     add_link_args(parser)
@@ -79,6 +90,8 @@ class AgentShell:
         self.lock = threading.Lock()  # the core's state
         self._step_lock = threading.Lock()  # one step at a time, from either thread
         self.status: Publisher[VehicleStatus] = link.publisher(STATUS, car=core.car_id)
+        self.v2v: Publisher[V2VState] | None = None  # set when it talks V2V
+        self._next_v2v_ns = 0
         self.can_tx = 0
         self.can_rx = 0
         self.can_errors = 0
@@ -118,6 +131,10 @@ class AgentShell:
     def on_scene(self, scene: MocapScene) -> None:
         with self.lock:
             self.core.on_scene(scene)
+
+    def on_v2v(self, state: V2VState) -> None:
+        with self.lock:
+            self.core.on_v2v(state)
 
     def on_mainframe(self, _kind: str, _id: str, alive: bool) -> None:
         with self.lock:
@@ -206,6 +223,9 @@ class AgentShell:
             if sent >= self._next_status_ns:
                 self._next_status_ns = sent + STATUS_PERIOD_NS
                 self._publish_status()
+            if self.v2v is not None and sent >= self._next_v2v_ns:
+                self._next_v2v_ns = sent + V2V_PERIOD_NS
+                self._publish_v2v(self.v2v)
 
     def _publish_status(self) -> None:
         with self.lock:
@@ -215,6 +235,12 @@ class AgentShell:
                                 t.lateral_error, t.longitudinal_error, list(c.faults),
                                 self.can_rx, self.can_tx, self.can_errors + self.bad_frames)
         self.status.put(msg)
+
+    def _publish_v2v(self, pub: Publisher[V2VState]) -> None:
+        with self.lock:
+            path, s, v, a = self.core.own_v2v()
+        if path:
+            pub.put(V2VState(pub.header(), self.core.car_id, path, s, max(v, 0.0), a))
 
     def summary(self) -> dict[str, float | int]:
         lat = sorted(self.e2e_ms)
@@ -292,6 +318,9 @@ def _start(stack: ExitStack, host: Host, road: RoadMap, car: str,
     link.subscribe(ESTOP, shell.on_estop)
     link.watch_alive(shell.on_mainframe, kind="mainframe")
     link.subscribe(SCENE, shell.on_scene)
+    if args.v2v:  # every car's: it follows whichever car its mainframe names
+        shell.v2v = link.publisher(V2V, car=car)
+        link.subscribe(V2V, shell.on_v2v)
     link.ready()
     log.info("agent %s: %s on %s, map %s, %.0f Hz", car, link.node, bus.channel_info, road.name,
              args.rate)

@@ -25,6 +25,7 @@ from minicity.geometry import quaternion_yaw
 from schemas import canframes as cf
 from schemas.vehicle import (
     BodyState,
+    FollowRef,
     ManualCommand,
     MocapPose,
     MocapScene,
@@ -33,8 +34,9 @@ from schemas.vehicle import (
     SpeedRef,
     StopRef,
     TrajectoryRef,
+    V2VState,
 )
-from vehicle_agent import aeb, tracking
+from vehicle_agent import aeb, cacc, tracking
 from vehicle_agent.aeb import AebParams
 from vehicle_agent.car import LAB_CAR, CarParams
 from vehicle_agent.drive_model import DriveModel
@@ -44,6 +46,7 @@ TRAVEL_MIN_SPEED = 0.05  # [m/s] slower, a step's travel is mostly the mocap's n
 # [m] a step's travel this far off the wheels' is a jump (a pose after a gap, a mocap
 # restart), not the scale: left out of its measurement
 TRAVEL_JUMP_M = 0.02
+V2V_FRESH_NS = 300 * MS  # a leader's V2V state older than this is not fed forward (ACC)
 
 
 @dataclass(frozen=True, slots=True)
@@ -112,6 +115,9 @@ class AgentCore:
     _last_step_ns: int = 0
     _sent_v: float | None = None  # [m/s, nominal] the speed set-point in force (None: braking)
     _estop_stamp_ns: int = 0
+    v2v: dict[str, V2VState] = field(default_factory=dict)  # the newest state of each car
+    accel_cmd: float = 0.0  # [m/s²] what it commands now: its own V2V state's `a`
+    _follow_v: float | None = None  # [m/s] a platoon member's speed set-point, integrated
 
     # --- inputs ---------------------------------------------------------------------
     def on_pose(self, pose: MocapPose) -> None:
@@ -156,6 +162,21 @@ class AgentCore:
 
     def on_scene(self, scene: MocapScene) -> None:
         self.scene = scene.bodies
+
+    def on_v2v(self, state: V2VState) -> None:
+        """Another car's V2V state; an older one than in hand (reordered) is counted."""
+        if state.car == self.car_id:
+            return
+        cur = self.v2v.get(state.car)
+        if cur is not None and state.header.stamp_ns < cur.header.stamp_ns:
+            self.rejected += 1
+            return
+        self.v2v[state.car] = state
+
+    def own_v2v(self) -> tuple[str, float, float, float]:
+        """(path, s, v, a) for its own V2V state."""
+        t = self.track
+        return t.path, t.s, self.speed, self.accel_cmd if self.mode == "auto" else 0.0
 
     def on_estop(self, engaged: bool, reason: str, stamp_ns: int = 0) -> None:
         """Engage or release; a message created before the last one applied (from anyone) is
@@ -234,30 +255,59 @@ class AgentCore:
             return self._brake(p.brake_current, steer)
         self._stop_speed = None
         self.mode = "auto"
+        tau = p.gains.motor_tau if self.drive.tau is None else self.drive.tau
+        if not isinstance(ref, FollowRef):
+            self._follow_v = None
         if isinstance(ref, TrajectoryRef):
             s_ref, v_ref, u_ref = tracking.trajectory_setpoint(ref, now_ns)
             path = self.map.paths[ref.path]
             err = path.delta(self.track.s, path.wrap(s_ref))
             self.track.longitudinal_error = err
             v_cmd = tracking.speed(v_ref, u_ref, err, p.gains, self.drive.tau)
+            self.accel_cmd = u_ref
+        elif isinstance(ref, FollowRef):
+            self.track.longitudinal_error = 0.0
+            v_cmd = self._follow(ref, now_ns, dt, tau)
         else:
             assert isinstance(ref, SpeedRef)
             self.track.longitudinal_error = 0.0
-            tau = self.drive.tau
-            v_cmd = max(0.0, ref.speed + (p.gains.motor_tau if tau is None else tau) * ref.accel)
+            v_cmd = max(0.0, ref.speed + tau * ref.accel)
+            self.accel_cmd = ref.accel
         return self._drive(min(v_cmd, p.max_speed), steer)
+
+    def _follow(self, ref: FollowRef, now_ns: int, dt: float, tau: float) -> float:
+        """A platoon member's speed set-point: the CACC law on the gap the scene shows and
+        the leader's V2V state (its speed and commanded acceleration, if fresh)."""
+        gap, v_lead = self._ahead(now_ns)
+        lead = self.v2v.get(ref.leader)
+        a_lead = None
+        if lead is not None and now_ns - lead.header.stamp_ns <= V2V_FRESH_NS:
+            a_lead, v_lead = lead.a, lead.v  # the leader's own speed: cleaner than mocap's
+        a = cacc.acceleration(gap, self.speed, v_lead, a_lead, ref.headway_s,
+                              ref.standstill_m, ref.speed)
+        v = self._follow_v
+        if v is None or abs(v - self.speed) > 0.1:  # re-synced after a stop, a plan
+            v = self.speed
+        self._follow_v = v = min(max(0.0, v + a * dt), ref.speed)
+        self.accel_cmd = a
+        return max(0.0, v + tau * a)
 
     # --- helpers --------------------------------------------------------------------
     def _obstacle_ahead(self, now_ns: int) -> bool:
         """The AEB: a body in the lane ahead nearer than this car can stop in."""
+        gap, v_other = self._ahead(now_ns)
+        return gap != math.inf and aeb.must_brake(self.speed, gap, v_other, self.aeb_params)
+
+    def _ahead(self, now_ns: int) -> tuple[float, float]:
+        """(body gap [m], its speed along the lane) of the nearest body in the lane ahead
+        within the AEB's reach, from the mocap scene; (inf, 0) if none."""
         pose = self.pose
         if not self.scene or not self.track.path or pose is None:
-            return False
+            return math.inf, 0.0
         yaw = quaternion_yaw(pose.qx, pose.qy, pose.qz, pose.qw)
         me = BodyState(f"car{self.car_id}", pose.capture_ns, pose.x, pose.y, yaw)
-        gap, v_other = aeb.obstacle_ahead(self.map.paths[self.track.path], self.track.s, me,
-                                          self.scene, now_ns, self.aeb_params)
-        return aeb.must_brake(self.speed, gap, v_other, self.aeb_params)
+        return aeb.obstacle_ahead(self.map.paths[self.track.path], self.track.s, me,
+                                  self.scene, now_ns, self.aeb_params)
 
     def _steer_along_path(self, now_ns: int, dt: float) -> float:
         """Match the pose to the reference's path and compute the steering angle.
