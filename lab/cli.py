@@ -39,6 +39,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "deploy": ("lab.deploy", "a run over several hosts: their commands, or run in netns"),
     "plan": ("mainframe.plan_cli", "plan minimal exit times for requests in a JSONL file"),
     "map": ("mainframe.map_cli", "inspect and draw road maps"),
+    "route": ("mainframe.route_cli", "the cheapest route between two segments of a map"),
     "mocap": ("mocap_bridge.cli", "motion-capture bridge: emulated, real (motioncapture) or mixed"),
     "drone-emulator": ("drones.emulator.cli", "one virtual drone: autopilot, body"),
     "aerial-agent": ("drones.agent.cli", "a drone's agent: Zenoh commands ↔ MAVLink"),

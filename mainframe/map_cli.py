@@ -22,6 +22,7 @@ from mainframe.conflicts import CLEARANCE, near_misses, unzoned
 from mainframe.mapfile import check_speed_limits, load_map
 from mainframe.opendrive import to_xodr
 from mainframe.roadmap import Path, RoadMap
+from mainframe.routing import successors
 from mainframe.scenario import LimitsSpec
 from mainframe.zone import Zone
 from minicity.arguments import Integer, out_file, text
@@ -88,6 +89,13 @@ def summary(m: RoadMap) -> str:
         for c in z.conflicts:
             out.append(f"  {c.node:<4} {c.kind:<8} {c.path_i} s={c.s_i:.4f}  {c.path_j} "
                        f"s={c.s_j:.4f}  at ({c.x:.4f}, {c.y:.4f})")
+    nxt = successors(m.segments)
+    joints = sum(len(v) for v in nxt.values())
+    forks = sum(1 for v in nxt.values() if len(v) > 1)
+    joins = sum(1 for n in {b for v in nxt.values() for b in v}
+                if sum(n in v for v in nxt.values()) > 1)
+    out.append(f"road graph: {len(m.segments)} segments, {joints} joints, {forks} forks, "
+               f"{joins} joins, dead ends: none")  # a dead end is refused on load
     misses = near_misses(m.paths)
     if not misses:
         out.append(f"near misses (paths within {CLEARANCE} m without a conflict point): none")

@@ -40,6 +40,7 @@ import msgspec
 
 from mainframe.conflicts import ZonePathSpec, ZoneSpec, build_zones
 from mainframe.roadmap import JOINT_TOL, Path, Pose, RoadMap, Segment, joint_gap, lead_to
+from mainframe.routing import dead_ends
 from mainframe.zone import Sign, ZoneKind
 from minicity.errors import InputError
 
@@ -128,7 +129,11 @@ def decode_map(text: str | bytes, source: str, default_name: str = "map") -> Roa
     paths = {pid: _path(source, pid, spec, segments) for pid, spec in raw.paths.items()}
     specs = [_zone(source, zid, spec, paths) for zid, spec in raw.zones.items()]
     zones = build_zones(paths, specs, source)
-    return RoadMap(raw.name or default_name, segments, paths, zones, source)
+    road = RoadMap(raw.name or default_name, segments, paths, zones, source)
+    for sid in dead_ends(road):
+        raise InputError(source, f"segments.{sid}", "no segment starts where it ends and it "
+                         "ends no path: a lane with no successor")
+    return road
 
 
 def check_speed_limits(road: RoadMap, vmin: float, vmax: float) -> None:

@@ -100,6 +100,8 @@ def to_xodr(m: RoadMap, date: str = "") -> str:
         right = ET.SubElement(section, "right")
         lane = ET.SubElement(right, "lane", id="-1", type="driving", level="false")
         ET.SubElement(lane, "width", sOffset="0", a=_f(LANE_WIDTH), b="0", c="0", d="0")
+        if seg.speed_limit is not None:  # a lower limit on this segment: the lane's record
+            ET.SubElement(lane, "speed", sOffset="0", max=_f(seg.speed_limit), unit="m/s")
     for (where, sid), jid in junction_id.items():
         junction = ET.SubElement(root, "junction", id=jid, name=f"{where} of {sid}",
                                  type="direct")

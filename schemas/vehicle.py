@@ -98,7 +98,7 @@ class FollowRef(msgspec.Struct, tag="follow"):
     valid_until_ns: TimeNs
     path: Ident
     leader: Ident  # the car ahead, whose V2V state it listens to
-    headway_s: Annotated[float, msgspec.Meta(gt=0.0, le=5.0)]  # [s] time gap at speed
+    headway_s: Annotated[float, msgspec.Meta(ge=0.1, le=5.0)]  # [s] time gap at speed
     standstill_m: NonNeg  # [m] body gap at rest
     speed: NonNeg  # [m/s] the most it drives (its desired speed on a free road)
 

@@ -85,7 +85,7 @@ def test_hil_campaign_cell_with_v2i_delay_and_burst_loss(tmp_path):
 @pytest.mark.parametrize(("args", "needle"), [
     (["--delay-ms", "0,x"], "--delay-ms: expected comma-separated numbers"),
     (["--loss", "1.5"], "--loss: 1.5 is outside [0, 1]"),
-    (["--links", "v2v"], "--links: unknown link 'v2v'"),
+    (["--links", "v2x"], "--links: unknown link 'v2x'"),
     (["--burst", "0.5"], "--burst: 0.5 is outside"),
     (["--penetration", "1,1.5"], "--penetration: 1.5 is outside [0, 1]"),
 ])

@@ -114,6 +114,8 @@ def _error(text: str) -> InputError:
      "choose roundabout, intersection"),
     ("sign: yield}\n", "sign: yield}\n  z2:\n    paths:\n      P1: {entry: 2.0, length: 0.7}\n",
      "zones.z2.paths.P1", "overlaps zone z on path P1"),
+    ("  c:  {start", "  d:  {after: a, length: 1.0}\n  c:  {start", "segments.d",
+     "a lane with no successor"),
 ])
 def test_mistakes_name_field_and_reason(old: str, new: str, field: str, reason: str) -> None:
     assert old in GOOD

@@ -26,7 +26,8 @@ def _reference(geometry: ET.Element, t: float) -> tuple[float, float, float]:
             y - (math.cos(hdg + k * t) - math.cos(hdg)) / k, hdg + k * t)
 
 
-@pytest.mark.parametrize("name", ["roundabout", "intersection", "merge", "corridor"])
+@pytest.mark.parametrize("name", ["roundabout", "intersection", "merge", "corridor",
+                                  "speed_reduction", "passing"])
 def test_every_road_is_its_segment_and_every_path_is_linked(tmp_path, capsys, name):
     out = tmp_path / f"{name}.xodr"
     assert main(["map", "export", name, "--format", "opendrive", "--out", str(out)]) == 0
@@ -50,6 +51,8 @@ def test_every_road_is_its_segment_and_every_path_is_linked(tmp_path, capsys, na
             want = seg.pose_at(t)
             assert math.hypot(x - want.x, y - want.y) < 1e-3, (sid, t)
             assert abs(math.remainder(hdg - want.heading, math.tau)) < 1e-6
+        speed = road.find("lanes/laneSection/right/lane/speed")  # a lower limit: its record
+        assert (None if speed is None else float(speed.get("max"))) == seg.speed_limit
     by_id = {r.get("id"): r.get("name") for r in root.iter("road")}
     junctions = {j.get("id"): {(by_id[c.get("incomingRoad")], by_id[c.get("linkedRoad")])
                                for c in j.iter("connection")} for j in root.iter("junction")}

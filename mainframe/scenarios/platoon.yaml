@@ -2,7 +2,8 @@
 # following the car ahead with a cooperative law (CACC, vehicle_agent/cacc.py) on the gap it
 # measures and the car ahead's V2V state, at a 0.6 s time headway. At 16 s the leader slows
 # to 0.2 m/s for 3 s: the dip must shrink along the platoon (string stability). Variant
-# `acc`: the same law without the V2V feed-forward (the leader's state never arrives).
+# `acc` (also `baseline`): the same law without the V2V feed-forward (the leader's state
+# never arrives).
 name: platoon
 description: 6 CAVs in a platoon, a speed dip at the leader
 map: platoon
@@ -23,6 +24,7 @@ vehicles:
   - {id: "6", path: main, release_s: 7.5, entry_speed: 0.4, follow: {leader: "5"}}
 variants:
   # the leader's state never arrives: every follower drives the law without feed-forward
-  acc:
+  acc: &acc
     faults:
       - {key: "minicity/vehicle/*/v2v", name: v2v-lost, loss: 1.0}
+  baseline: *acc
