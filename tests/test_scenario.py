@@ -69,6 +69,12 @@ def test_a_crossing_outside_every_zone_is_refused(tmp_path):
     ("map: merge\nvehicles: [{id: '1', path: main, vmax: 0.9}]\n", "vehicles[0].vmax"),
     ("map: merge\nvehicles: [{id: '1', path: main, vmax: 0.2, entry_speed: 0.3}]\n",
      "vehicles[0].entry_speed"),
+    ("map: merge\nvehicles: [{id: '1', path: main, follow: {leader: '9'}}]\n",
+     "vehicles[0].follow.leader"),
+    ("map: merge\nvehicles: [{id: '1', path: main}, {id: '2', path: ramp, follow: {leader: '1',"
+     " headway_s: 0}}]\n", "vehicles[1].follow"),
+    ("map: merge\nvehicles: [{id: '1', path: main, disturbance: {at_s: 1, for_s: 0, "
+     "speed: 0.2}}]\n", "vehicles[0].disturbance"),
 ])
 @pytest.mark.hil
 def test_malformed_scenarios_are_one_line_with_exit_code_2(tmp_path, body, field):
