@@ -229,8 +229,8 @@ class CavCore:
         is obeyed when passed: what a driver does, and the baseline of a speed-reduction
         zone; a plan has the car at the limit before it), or by a scenario's disturbance."""
         lim = self.path.speed_limit_at(self.front)
-        dip = self.params.dip
-        if dip is not None and dip[0] <= self._last_ns < dip[1]:
+        dip = self._dip()
+        if dip is not None:
             lim = min(lim, dip[2])
         if lim >= self.idm.v0:
             return self.idm
@@ -238,6 +238,11 @@ class CavCore:
         if p is None:
             p = self._limited[lim] = replace(self.idm, v0=lim)
         return p
+
+    def _dip(self) -> tuple[int, int, float, float] | None:
+        """The scenario's disturbance, while it lasts (at this step's time)."""
+        dip = self.params.dip
+        return dip if dip is not None and dip[0] <= self._last_ns < dip[1] else None
 
     def zones(self) -> list[ZoneOnPath]:
         """The zones on this path, by entry s."""
@@ -667,8 +672,8 @@ class CavCore:
         if self.mode == "parked":
             gap = min(gap, self._park_gap())
         a = acceleration(self._v_cmd, gap, v_lead, self._idm_here())
-        dip = self.params.dip
-        if dip is not None and dip[0] <= now_ns < dip[1] and gap == math.inf:
+        dip = self._dip()
+        if dip is not None and gap == math.inf:
             a = max(a, -dip[3])  # a driver easing off, not IDM's hard brake at a lower v0
         return self._speed_ref(a, dt)
 

@@ -14,7 +14,7 @@ import argparse
 import math
 import pathlib
 import sys
-from collections import defaultdict
+from collections import Counter, defaultdict
 from datetime import date
 from typing import Any
 
@@ -92,8 +92,7 @@ def summary(m: RoadMap) -> str:
     nxt = successors(m.segments)
     joints = sum(len(v) for v in nxt.values())
     forks = sum(1 for v in nxt.values() if len(v) > 1)
-    joins = sum(1 for n in {b for v in nxt.values() for b in v}
-                if sum(n in v for v in nxt.values()) > 1)
+    joins = sum(1 for n in Counter(b for v in nxt.values() for b in v).values() if n > 1)
     out.append(f"road graph: {len(m.segments)} segments, {joints} joints, {forks} forks, "
                f"{joins} joins, dead ends: none")  # a dead end is refused on load
     misses = near_misses(m.paths)

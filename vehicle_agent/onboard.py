@@ -248,7 +248,8 @@ class AgentCore:
             self.mode = "stopping"
             stop_s = ref.stop_s if isinstance(ref, StopRef) else None
             return self._controlled_stop(stop_s, steer, dt)
-        if self._obstacle_ahead(now_ns):
+        ahead = self._ahead(now_ns)  # the scene scanned once a tick: the AEB and the CACC law
+        if ahead[0] != math.inf and aeb.must_brake(self.speed, *ahead, self.aeb_params):
             faults.append("aeb")
             self.mode = "stopping"
             self.aeb_brakes += 1
@@ -267,7 +268,7 @@ class AgentCore:
             self.accel_cmd = u_ref
         elif isinstance(ref, FollowRef):
             self.track.longitudinal_error = 0.0
-            v_cmd = self._follow(ref, now_ns, dt, tau)
+            v_cmd = self._follow(ref, ahead, now_ns, dt, tau)
         else:
             assert isinstance(ref, SpeedRef)
             self.track.longitudinal_error = 0.0
@@ -275,10 +276,12 @@ class AgentCore:
             self.accel_cmd = ref.accel
         return self._drive(min(v_cmd, p.max_speed), steer)
 
-    def _follow(self, ref: FollowRef, now_ns: int, dt: float, tau: float) -> float:
-        """A platoon member's speed set-point: the CACC law on the gap the scene shows and
-        the leader's V2V state (its speed and commanded acceleration, if fresh)."""
-        gap, v_lead = self._ahead(now_ns)
+    def _follow(self, ref: FollowRef, ahead: tuple[float, float], now_ns: int, dt: float,
+                tau: float) -> float:
+        """A platoon member's speed set-point: the CACC law on the gap the scene shows
+        (`ahead`) and the leader's V2V state (its speed and commanded acceleration, if
+        fresh)."""
+        gap, v_lead = ahead
         lead = self.v2v.get(ref.leader)
         a_lead = None
         if lead is not None and now_ns - lead.header.stamp_ns <= V2V_FRESH_NS:
@@ -293,11 +296,6 @@ class AgentCore:
         return max(0.0, v + tau * a)
 
     # --- helpers --------------------------------------------------------------------
-    def _obstacle_ahead(self, now_ns: int) -> bool:
-        """The AEB: a body in the lane ahead nearer than this car can stop in."""
-        gap, v_other = self._ahead(now_ns)
-        return gap != math.inf and aeb.must_brake(self.speed, gap, v_other, self.aeb_params)
-
     def _ahead(self, now_ns: int) -> tuple[float, float]:
         """(body gap [m], its speed along the lane) of the nearest body in the lane ahead
         within the AEB's reach, from the mocap scene; (inf, 0) if none."""
