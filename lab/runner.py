@@ -1,8 +1,7 @@
 """`minicity run SCENARIO --out DIR [--mode hil|sim] [--seed N] [--runs K]`: an experiment.
 
 hil (default): every part its own OS process on a private loopback network — a router, the
-recorder, the mocap bridge, one agent per car, the emulated cars' hardware (eight cars to a
-process), the mainframe.
+recorder, the mocap bridge, one emulator (virtual cars) and one agent per car, the mainframe.
 The runner waits until all are alive, starts each run by fixing its epoch (the cars then start
 on the scenario's schedule), shows progress, and tears everything down at the end, on Ctrl-C,
 or when a process dies (reported with its exit code and stderr tail; the run is e-stopped).
@@ -51,7 +50,6 @@ from vehicle_agent.bus import open_car_bus
 
 log = logging.getLogger("minicity.run")
 NS = 1_000_000_000
-EMULATORS_PER_PROCESS = 8  # emulated cars' hardware per process (a hil run's test bench)
 SPLIT_S = 600.0  # [s] a run's log starts a new part this often (runlog reads them as one)
 
 
@@ -350,48 +348,47 @@ def recorder_process(mcap: Path) -> Proc:
 def run_processes(scenario: Scenario, world: World, seed: int, mocap_cfg: Path, logs: Path,
                   k: int, variant: str | None = None, per_process: int = 1) -> list[Proc]:
     """Every process run `k` starts, the mainframe last (it sees the others come up).
-    Every car's agent is its own process, as on the car's computer; the emulated cars'
-    hardware (the test bench, not the lab's software) is hosted `EMULATORS_PER_PROCESS` to a
-    process, except a car a process fault names (its `emulator<id>` stops alone).
-    `per_process` > 1 (the fleet benchmark) hosts that many cars' agents in one process, and
-    their emulators in another."""
+    `per_process` > 1 (the fleet benchmark) hosts that many virtual cars' agents in one
+    process, and their emulators in another."""
     spec = scenario.spec
     road = scenario.road.source
     procs = [Proc("mocap", "mocap", "mocap", ("mocap", str(mocap_cfg), "--id", "mocap"))]
-    faulted = {f.process for f in scenario.process_faults}
-    index = {v.id: i for i, v in enumerate(spec.vehicles)}
     alone = [v for v in spec.vehicles if v.physical or v.human or per_process == 1]
     v2v = ("--v2v",) if any(v.follow is not None for v in spec.vehicles) else ()
     for v in alone:
+        i = spec.vehicles.index(v)
+        cav = world.cavs[v.id]
+        if not v.physical:
+            procs.append(Proc(f"emulator{v.id}", "emulator", v.id, (
+                "emulator", "--car", v.id, "--map", road, "--path", v.path,
+                "--s", f"{cav.stage_s:.6f}", "--seed", str(seed * 1000 + i),
+                "--car-model", scenario.car_model(v))))
         bus = ("--can-interface", v.can_interface, "--can-channel", v.can_channel) \
             if v.physical and v.can_interface and v.can_channel else ()
         seat = ("--station", f"st{v.id}") if v.human else ()
         procs.append(Proc(f"agent{v.id}", "agent", v.id,
                           ("agent", "--car", v.id, "--map", road, *bus, *seat, *v2v)))
         if v.human:  # the scripted human at its station, pulling away at its start time
-            cav = world.cavs[v.id]
             procs.append(Proc(f"station{v.id}", "station", f"st{v.id}", (
                 "drive", "--car", v.id, "--station", f"st{v.id}", "--map", road,
                 "--input", "script", "--headless", "--path", v.path,
-                "--seed", str(seed * 1000 + index[v.id]), "--scenario", scenario.name,
+                "--seed", str(seed * 1000 + i), "--scenario", scenario.name,
                 "--start-s", f"{(cav.start_ns - world.epoch_ns) / NS:.3f}", *_driver(v),
                 *_give_way(spec.vehicles, v),
                 "--session-out", str(logs / f"session-run{k}-car{v.id}.mcap"))))
     hosted = [v for v in spec.vehicles if v not in alone]
     for j in range(0, len(hosted), per_process):
         group = hosted[j:j + per_process]
-        procs.append(_emulators(scenario, world, group, seed * 1000 + j))
         ids = tuple(v.id for v in group)
-        procs.append(Proc(f"agents{ids[0]}-{ids[-1]}", "agent", ids[0],
+        name = f"{ids[0]}-{ids[-1]}"
+        procs.append(Proc(f"emulators{name}", "emulator", ids[0], (
+            "emulator", "--car", ",".join(ids), "--map", road,
+            "--path", ",".join(v.path for v in group),
+            "--s", ",".join(f"{world.cavs[v.id].stage_s:.6f}" for v in group),
+            "--seed", str(seed * 1000 + j),
+            "--car-model", ",".join(scenario.car_model(v) for v in group)), ids))
+        procs.append(Proc(f"agents{name}", "agent", ids[0],
                           ("agent", "--car", ",".join(ids), "--map", road, *v2v), ids))
-    virtual = [v for v in alone if not v.physical]
-    single = [v for v in virtual if f"emulator{v.id}" in faulted]
-    for v in single:
-        procs.append(_emulators(scenario, world, [v], seed * 1000 + index[v.id]))
-    shared = [v for v in virtual if v not in single]
-    for j in range(0, len(shared), EMULATORS_PER_PROCESS):
-        group = shared[j:j + EMULATORS_PER_PROCESS]
-        procs.append(_emulators(scenario, world, group, seed * 1000 + index[group[0].id]))
     for i, d in enumerate(spec.drones):
         procs.append(Proc(f"drone{d.id}", "emulator", f"drone{d.id}", (
             "drone-emulator", "--drone", d.id, "--x", str(d.x), "--y", str(d.y),
@@ -401,18 +398,6 @@ def run_processes(scenario: Scenario, world: World, seed: int, mocap_cfg: Path, 
     procs.append(Proc("mainframe", "mainframe", "main",
                       ("mainframe", scenario.source, *mf_args)))
     return procs
-
-
-def _emulators(scenario: Scenario, world: World, group: list[VehicleSpec], seed: int) -> Proc:
-    """One process of emulated cars' hardware (car i of the group seeded `seed + i`)."""
-    ids = tuple(v.id for v in group)
-    name = f"emulator{ids[0]}" if len(ids) == 1 else f"emulators{ids[0]}-{ids[-1]}"
-    return Proc(name, "emulator", ids[0], (
-        "emulator", "--car", ",".join(ids), "--map", scenario.road.source,
-        "--path", ",".join(v.path for v in group),
-        "--s", ",".join(f"{world.cavs[v.id].stage_s:.6f}" for v in group),
-        "--seed", str(seed),
-        "--car-model", ",".join(scenario.car_model(v) for v in group)), ids)
 
 
 def mocap_config(scenario: Scenario, seed: int) -> dict[str, Any]:

@@ -135,9 +135,9 @@ def test_the_roundabout_over_three_hosts_meets_the_one_host_acceptance(tmp_path)
     assert r.returncode == 0, r.stderr[-3000:]
     assert ours() == before  # torn down
     # every host ran its part: main the runner, router, mainframe; mocap its router, the
-    # bridge and recorder; cars its router, 9 agents and the 9 cars' emulators (8 + 1)
+    # bridge and recorder; cars its router, 9 agents and 9 emulators
     assert watch.most.get("main", 0) >= 3 and watch.most.get("mocap", 0) >= 3, watch.most
-    assert watch.most.get("cars", 0) >= 12, watch.most
+    assert watch.most.get("cars", 0) >= 19, watch.most
     assert watch.most.get("lan", 0) == 0
     dep = json.loads((tmp_path / "deploy.json").read_text())
     for h in dep["hosts"]:  # a private /24 and no route off the machine

@@ -32,9 +32,8 @@ def test_a_three_minute_soak_loses_nothing_and_recovers_from_every_fault(tmp_pat
     m = soak["messages"]
     assert m["lost_while_recorder_up"] == 0 and m["log_parts"] == 2  # the recorder restarted
     assert m["recorded"] > 100_000 and m["missed_while_recorder_down"] > 0
-    # car 1's emulator alone (a process fault names it), the other cars' together
-    assert {"mainframe", "mocap", "recorder", "router", "agent1", "emulator1",
-            "emulators2-9"} <= set(soak["rss"])
+    assert {"mainframe", "mocap", "recorder", "router", "agent1", "emulator9"} <= set(
+        soak["rss"])
     assert soak["rss"]["agent1"]["restarts"] == 1
     res = json.loads((out / "results.json").read_text())  # the run scored from both parts
     (rec,) = [f for f in soak["faults"] if f["what"].startswith("restart recorder")]
