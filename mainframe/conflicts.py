@@ -310,9 +310,15 @@ class ZonePathSpec:
 
 @dataclass(frozen=True, slots=True)
 class ZoneSpec:
+    """A declared zone. `at` (a point) and `within` [m]: only the conflicts this near it
+    place the entries and exits (`entry_before_conflict`, `exit_after_conflict`) — two
+    routes of a city meet in several places, each its own zone."""
+
     id: str
     paths: tuple[ZonePathSpec, ...]
     kind: ZoneKind = "other"
+    at: tuple[float, float] | None = None  # [m]
+    within: float = 1.0  # [m]
 
 
 def build_zones(paths: Mapping[str, Path], specs: Sequence[ZoneSpec],
@@ -348,6 +354,7 @@ class _ZoneBuilder:
     def __init__(self, spec: ZoneSpec, paths: Mapping[str, Path],
                  cache: dict[tuple[str, str], list[Event]], source: str) -> None:
         self.spec, self.paths, self.cache, self.source = spec, paths, cache, source
+        self.relations: dict[tuple[str, str], Relation] = {}
         self.order = [p.path for p in spec.paths]
         for ps in spec.paths:
             if ps.path not in paths:
@@ -370,10 +377,12 @@ class _ZoneBuilder:
         pairs = [(pa, pb) for i, pa in enumerate(self.order) for pb in self.order[i + 1:]]
         evs = {(pa, pb): self.pair_events(pa, pb) for pa, pb in pairs}
         own: dict[str, list[float]] = {pid: [] for pid in self.order}
+        at = self.spec.at
         for (pa, pb), lst in evs.items():
             for e in lst:
-                own[pa].append(e.s_a)
-                own[pb].append(e.s_b)
+                if at is None or math.hypot(e.x - at[0], e.y - at[1]) <= self.spec.within:
+                    own[pa].append(e.s_a)
+                    own[pb].append(e.s_b)
         spans = {ps.path: self.span(ps, own[ps.path]) for ps in self.spec.paths}
         found: list[Conflict] = []
         for (pa, pb), lst in evs.items():
@@ -385,6 +394,7 @@ class _ZoneBuilder:
                     inside, outside = (pa, pb) if la is not None else (pb, pa)
                     self.fail(outside, "", f"the {e.kind} with {inside} at ({e.x:.3f}, "
                               f"{e.y:.3f}) is inside the zone on {inside} but not on {outside}")
+            found.extend(self.shared_at_entry(pa, pb, spans, found))
         found.sort(key=lambda c: (self.order.index(c.path_i), c.s_i))
         out = tuple(replace(c, node=f"n{i + 1}", near_i=self.near(c.path_i, c.s_i, c.path_j,
                                                                    c.kind, spans),
@@ -394,6 +404,34 @@ class _ZoneBuilder:
                     for i, c in enumerate(found))
         zpaths = {ps.path: self.zone_path(ps, spans, out) for ps in self.spec.paths}
         return Zone(self.spec.id, zpaths, out, self.spec.kind)
+
+    def shared_at_entry(self, pa: str, pb: str, spans: dict[str, tuple[float, float]],
+                        found: list[Conflict]) -> list[Conflict]:
+        """Two paths that enter the zone already in one lane (they merged before it, in
+        another zone) meet where the later of them enters: a merge there, so the coordinator
+        orders them and keeps their rear-end gap — without it neither sees the other."""
+        a, b = self.paths[pa], self.paths[pb]
+        if any({c.path_i, c.path_j} == {pa, pb} and c.kind == "merge" for c in found):
+            return []
+        out = []
+        for sh in self.relation(pa, pb).shared:
+            oa = (spans[pa][0] - sh.s_a) % a.length if a.closed else spans[pa][0] - sh.s_a
+            ob = (spans[pb][0] - sh.s_b) % b.length if b.closed else spans[pb][0] - sh.s_b
+            o = max(oa, ob)
+            if not (-SAME_POINT <= min(oa, ob) and o < sh.length - SAME_POINT):
+                continue  # the stretch does not reach both entries
+            la, lb = o - oa, o - ob
+            if la > spans[pa][1] or lb > spans[pb][1]:
+                continue
+            pose = a.pose(a.wrap(sh.s_a + o))
+            out.append(Conflict("", "merge", pa, max(la, 0.0), pb, max(lb, 0.0),
+                                pose.x, pose.y))
+        return out
+
+    def relation(self, pa: str, pb: str) -> Relation:
+        if (pa, pb) not in self.relations:
+            self.relations[(pa, pb)] = relate(self.paths[pa], self.paths[pb])
+        return self.relations[(pa, pb)]
 
     def span(self, ps: ZonePathSpec, own: list[float]) -> tuple[float, float]:
         """(entry s, S) of one path."""
@@ -593,7 +631,9 @@ def near_misses(paths: Mapping[str, Path], clearance: float = CLEARANCE,
                 continue
             rel = relate(a, b)
             marks = [m.s_a for m in rel.meetings]
-            stretches = [(sh.s_a, sh.s_a + sh.length) for sh in rel.shared]
+            laps = (-a.length, 0.0) if a.closed else (0.0,)  # a stretch across a's origin
+            stretches = [(sh.s_a + lap, sh.s_a + sh.length + lap) for sh in rel.shared
+                         for lap in laps]
             runs = np.split(close, np.flatnonzero(np.diff(close) > 1) + 1)
             for run in runs:
                 lo, hi = sa[run[0]] - step, sa[run[-1]] + step

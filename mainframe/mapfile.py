@@ -22,8 +22,10 @@ A segment is placed by exactly one of `start`, `after` (continue another's end) 
 `entry_before_conflict`; `exit`, `length` or `exit_after_conflict`; optional
 `merging_zone: [from, to]` and `stop_line` (zone-local [m]), `sign` (none, yield, stop),
 `priority`; a zone's `kind` (roundabout, intersection, merge, speed_reduction, …) names the
-bottleneck in the results. A segment's `speed_limit` [m/s] lowers the limit on it: the
-planner's vmax on that stretch inside a zone, IDM's desired speed outside. Conflict points
+bottleneck in the results, and `at: [x, y]` with `within` (1 m) keeps to the conflicts near
+that point when placing entries and exits (routes that meet in several places). A segment's
+`speed_limit` [m/s] lowers the limit on it: the planner's vmax on that stretch inside a
+zone, IDM's desired speed outside. Conflict points
 are never written here: `mainframe.conflicts` computes them.
 
 Every mistake is an InputError naming the file, the field (`paths.P1.segments[2]`) and why.
@@ -31,6 +33,7 @@ Every mistake is an InputError naming the file, the field (`paths.P1.segments[2]
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 from pathlib import Path as FilePath
@@ -79,6 +82,8 @@ class ZonePathFile(msgspec.Struct, forbid_unknown_fields=True):
 class ZoneFile(msgspec.Struct, forbid_unknown_fields=True):
     paths: dict[str, Any]
     kind: ZoneKind = "other"
+    at: tuple[float, float] | None = None  # [m] only the conflicts near it place the zone
+    within: float = 1.0  # [m]
 
 
 class MapFile(msgspec.Struct, forbid_unknown_fields=True):
@@ -108,13 +113,20 @@ def map_file(ref: str) -> FilePath:
 
 
 def load_map(ref: str) -> RoadMap:
-    """Read, decode and check a map given by name or path."""
+    """Read, decode and check a map given by name or path. A map is immutable and its
+    conflicts cost ~0.4 s to compute for the city: one process (a sim, a fleet host) loads
+    each file once, again only if the file changed."""
     path = map_file(ref)
     try:
         text = path.read_bytes()
     except OSError as exc:
         raise InputError(str(path), "", exc.strerror or str(exc)) from exc
-    return decode_map(text, str(path), default_name=path.stem)
+    return _decoded(text, str(path), path.stem)
+
+
+@functools.lru_cache(maxsize=16)
+def _decoded(text: bytes, source: str, default_name: str) -> RoadMap:
+    return decode_map(text, source, default_name=default_name)
 
 
 def decode_map(text: str | bytes, source: str, default_name: str = "map") -> RoadMap:
@@ -287,7 +299,9 @@ def _zone(source: str, zid: str, raw: Any, paths: dict[str, Path]) -> ZoneSpec:
                                 z.priority))
     if not out:
         raise InputError(source, f"zones.{zid}.paths", "a zone needs at least one path")
-    return ZoneSpec(zid, tuple(out), f.kind)
+    if not f.within > 0.0:
+        raise InputError(source, f"zones.{zid}.within", f"{f.within} m: must be positive")
+    return ZoneSpec(zid, tuple(out), f.kind, f.at, f.within)
 
 
 def _one_of(source: str, where: str, z: ZonePathFile, keys: tuple[str, ...]) -> None:
