@@ -50,6 +50,7 @@ Mode = Literal["staged", "release", "cruise", "zone", "baseline", "fallback", "y
 PLAN_DEVIATION_M = 0.15  # [m] a car this far behind or ahead of its zone plan has lost it
 STOP_GAP_M = 0.1  # [m] a stop point keeps this far behind the car ahead
 GUARD_DECEL = 0.4  # [m/s²] the agent's controlled stop: what a car can count on to stop
+BOX_ROOM_M = 0.12  # [m] past a zone's exit, beyond a car's length, for the next to leave it
 LEADER_STOPPED = 0.05  # [m/s] a car ahead this slow counts as stopped
 REJOIN_FALLBACK_M = 1.0  # [m] a car handed back this close before a zone starts from rest
 REPLAN_ACCEL = 0.3  # [m/s²] the run-up to a plan from inside the zone, to its start speed …
@@ -162,6 +163,7 @@ class CavParams:
     speed_period_s: float = 0.05  # [s] speed set-points at 20 Hz
     step_s: float = 0.019  # [s] the mode machine at 50 Hz: every other pose at 100 Hz
     retry_s: float = 0.5  # [s] between plan attempts in fallback
+    lap_on: bool = False  # a loop's car, its passes done, laps on (still coordinated)
     replan_s: float = 0.25  # [s] between plan attempts from inside the zone while yielding
     improve_s: float = 1.0  # [s] between asks for a faster plan while one waits for a human
     follow: str | None = None  # a platoon member: outside zones its agent follows this car
@@ -250,6 +252,15 @@ class CavCore:
                for z in self.road.zones.values() if (zp := z.paths.get(self.path_id))]
         return sorted(out, key=lambda z: z.entry)
 
+    def _next_zone(self) -> ZoneOnPath | None:
+        """The first zone whose entry lies ahead of the car (on a loop it may start
+        anywhere outside its zones), or None if it has none."""
+        zones = self.zones()
+        if not self.path.closed or not zones:
+            return zones[0] if zones else None
+        front = self.s + self.params.front_offset
+        return min(zones, key=lambda z: (z.entry - front) % self.path.length)
+
     def ahead(self, target: float) -> float:
         """[m] how far `target` (path s) is ahead of the front bumper, along the path."""
         d = target - (self.s + self.params.front_offset)
@@ -331,7 +342,7 @@ class CavCore:
             if now_ns < self.start_ns:
                 return None
             self.mode = "release"
-            self.zone = self.zones()[0] if self.zones() else None
+            self.zone = self._next_zone()
             return self._release_ref(self.stage_s, self.start_ns, self.release_ns)
         if self.mode == "release":
             return self._approach(now_ns, others)
@@ -444,6 +455,11 @@ class CavCore:
         takes over there. Sent at once, the plan would have the car at the entry already (a
         trajectory holds its start before t0): the car would lunge for it, arrive early and
         brake — a dip at every entry."""
+        if self._box_blocked(z, others):  # no plan asked: it could not leave the zone
+            self.events.append(Event("no_plan", self.id, z.zone, now_ns, v0, None))
+            self.mode = "fallback"
+            self._next_retry_ns = now_ns + int(self.params.retry_s * NS)
+            return self._stop_before_entry(others)
         answer, us = others.plan(z.zone, self._query(t0, v0))
         if answer.feasible:
             self.events.append(Event("plan", self.id, z.zone, now_ns, v0, answer, us))
@@ -468,6 +484,17 @@ class CavCore:
         gap, _ = others.leader(self)
         stop_in = max(0.0, min(to_entry, gap - STOP_GAP_M))
         return Ref("stop", self.path_id, stop_s=self.path.wrap(self.s + stop_in))
+
+    def _box_blocked(self, z: ZoneOnPath, others: Others) -> bool:
+        """Don't block the box: the car ahead in the lane stands inside the zone or within a
+        car's room past its exit. A plan sees only the zone, so a car planned in would meet
+        that car and stop inside (seen in the city: a queue at one junction's entry reaching
+        back into the next junction upstream)."""
+        gap, v_lead = others.leader(self)
+        if gap == math.inf or v_lead > LEADER_STOPPED:
+            return False
+        room = self.params.length + BOX_ROOM_M
+        return gap < self.ahead(z.entry + z.length) + room
 
     def _leader_too_close(self, others: Others) -> bool:
         """Whether the car ahead in the lane has (nearly) stopped nearer than this car needs
@@ -511,6 +538,8 @@ class CavCore:
         if t0 >= ans.tf - p.improve_s:
             return
         tau = t0 - ans.t0
+        if tau <= 0.0:  # the plan has not begun (the car is short of the entry): keep it
+            return
         s0 = ((ans.a * tau + ans.b) * tau + ans.c) * tau + ans.d
         v0 = (3.0 * ans.a * tau + 2.0 * ans.b) * tau + ans.c
         into = self.path.delta(z.entry, self.front)
@@ -534,14 +563,17 @@ class CavCore:
         self.passes_done += 1
         zones = self.zones()
         i = zones.index(z)
+        target = self.params.passes * len(zones)
+        lap_on = self.params.lap_on and self.path.closed
         if i + 1 < len(zones):
             self.zone = zones[i + 1]
-        elif self.path.closed and self.passes_done < self.params.passes * len(zones):
+        elif self.path.closed and (lap_on or self.passes_done < target):
             self.zone = zones[0]
         else:
             self.zone = None
-        if self.passes_done >= self.params.passes * len(zones):
+        if self.passes_done == target or (self.passes_done > target and not lap_on):
             self.events.append(Event("done", self.id, z.zone, now_ns, self.v))
+        if self.passes_done >= target and not lap_on:
             self.mode = "parked"
         else:
             self.mode = "cruise"

@@ -108,6 +108,10 @@ class VehicleSpec(msgspec.Struct, forbid_unknown_fields=True):
     can_interface: str | None = None  # physical cars: e.g. socketcan
     can_channel: str | None = None  # e.g. can0
     passes: int = 1  # control-zone passes to record before it parks
+    start_s: float | None = None  # [m] where on its path it waits (a loop's car: anywhere
+    # outside zones); default: before its first zone, queued by release time
+    lap_on: bool = False  # a loop's car, its passes done, laps on, coordinated: parked on a
+    # loop other routes share, it would block them
     car_model: CarModel | None = None  # an emulated car's model (default: the scenario's)
     vmax: float | None = None  # [m/s] its own top speed, below the zones' (a slow car)
     follow: FollowSpec | None = None  # a platoon member outside zones

@@ -1,8 +1,9 @@
 """The mainframe's view of every CAV at once: who follows whom, the zones' coordinators and
 baseline controllers. Pure; the mainframe process and the lockstep simulator both hold one.
 
-A CAV's leader is the nearest car ahead in its lane: on the same path, or on another path at a
-point both share (a merge, a shared exit) — found by projecting nearby cars onto the CAV's path.
+A CAV's leader is the nearest car ahead in its lane: on the same path, or on another path on a
+stretch both share (after a merge, a shared exit) — mapped along the stretch; a human-driven
+car, who may stray from their path, is projected onto the CAV's path where it is.
 
 Human-driven cars (`human: true`) are tracked like CAVs but never stepped: from `HORIZON_M`
 before a zone entry until they have left it they are occupants of that zone's coordinator
@@ -22,6 +23,7 @@ from typing import Literal
 
 from mainframe.baselines import Baseline, ZoneCar, baseline_for
 from mainframe.cav import CavCore, CavParams, Others
+from mainframe.conflicts import relate
 from mainframe.coordinator import Coordinator, PlanAnswer, PlanQuery
 from mainframe.occupancy import Occupant, latest, window
 from mainframe.scenario import Scenario
@@ -52,6 +54,8 @@ class World:
             self.baselines = {zid: baseline_for(road, z, scenario.idm)
                               for zid, z in road.zones.items()}
         self._zone_locks = {zid: threading.Lock() for zid in road.zones}
+        self._shared: dict[tuple[str, str], list[tuple[float, float, float]]] = {}
+        self._lane_cars: dict[str, list[CavCore]] = {}
         self._accel: dict[str, dict[str, float]] = {zid: {} for zid in road.zones}
         self.cavs: dict[str, CavCore] = {}
         self.humans = {v.id for v in scenario.spec.vehicles if v.human}  # the scenario's
@@ -81,7 +85,7 @@ class World:
                             if v.path in z.paths)
                 top = spec.limits.vmax if v.vmax is None else v.vmax
                 params = CavParams(controller=spec.controller, vmin=spec.limits.vmin,
-                                   vmax=top, passes=v.passes)
+                                   vmax=top, passes=v.passes, lap_on=v.lap_on)
                 if v.follow is not None:
                     params.follow = v.follow.leader
                     params.headway_s, params.standstill_m = (v.follow.headway_s,
@@ -93,14 +97,20 @@ class World:
                 idm = sc.idm if sc.idm.v0 <= top else replace(sc.idm, v0=top)
                 run_up = spec.stage_m + first.entry_speed * (v.release_s - first.release_s)
                 stage_s = path.wrap(entry - params.front_offset - run_up)
+                speed, start = first.entry_speed, start_s
+                if v.start_s is not None:  # its own place: to the next zone ahead by release
+                    stage_s, speed = v.start_s, v.entry_speed
+                    ahead = [path.wrap(zp.entry_s - params.front_offset - stage_s)
+                             for z in sc.road.zones.values() if (zp := z.paths.get(v.path))]
+                    start = v.release_s - 2.0 * min(ahead) / speed
                 if not path.closed and stage_s < 0.0:
                     raise InputError(sc.source, f"vehicles[{v.id}]", f"needs {-stage_s:.2f} m "
                                      f"more road before its first zone on path {v.path}")
                 self.cavs[v.id] = CavCore(
                     v.id, v.path, sc.road, idm, params, epoch_ns=epoch_ns,
-                    start_ns=epoch_ns + int(start_s * NS),
+                    start_ns=epoch_ns + int(start * NS),
                     release_ns=epoch_ns + int(v.release_s * NS),
-                    entry_speed=first.entry_speed, stage_s=stage_s, s=stage_s,
+                    entry_speed=speed, stage_s=stage_s, s=stage_s,
                     mode="human" if v.human else "staged",
                 )
 
@@ -301,12 +311,17 @@ class World:
         path = cav.path
         front = cav.s + cav.params.front_offset
         x, y, reach2 = cav.x, cav.y, LOOK_AHEAD * LOOK_AHEAD
-        for other in self.cavs.values():
+        for other in self._near(cav.path_id):
             if other is cav or not other.pose_ns:
                 continue
             if other.path_id == cav.path_id:
                 s_other = other.s
-            else:
+            elif other.mode != "human":  # a CAV keeps to its path: where it shares this lane
+                s_on = self._in_lane(cav.path_id, other.path_id, other.s)
+                if s_on is None:
+                    continue
+                s_other = s_on
+            else:  # a person may drive off their path: where the car is
                 dx, dy = other.x - x, other.y - y
                 if dx * dx + dy * dy > reach2:  # the cheap test first: most cars are far
                     continue
@@ -320,6 +335,37 @@ class World:
             if 0.0 <= gap + 0.05 and gap < best and gap < LOOK_AHEAD:
                 best, lead = max(gap, 0.0), other
         return best, lead
+
+    def _near(self, path: str) -> list[CavCore]:
+        """The cars that can be in a lane of `path`: on it, on a path sharing a stretch of
+        it, or driven by a person (who may be anywhere)."""
+        cars = self._lane_cars.get(path)
+        if cars is None:
+            paths = {path} | {c.path_id for c in self.cavs.values() if c.path_id != path and
+                              self._shared_with(path, c.path_id)}
+            cars = self._lane_cars[path] = [c for c in self.cavs.values()
+                                            if c.path_id in paths or c.id in self.humans]
+        return cars
+
+    def _shared_with(self, mine: str, theirs: str) -> list[tuple[float, float, float]]:
+        key = (mine, theirs)
+        shared = self._shared.get(key)
+        if shared is None:
+            paths = self.scenario.road.paths
+            rel = relate(paths[mine], paths[theirs])
+            shared = self._shared[key] = [(sh.s_a, sh.s_b, sh.length) for sh in rel.shared]
+        return shared
+
+    def _in_lane(self, mine: str, theirs: str, s: float) -> float | None:
+        """Where a car at `s` on path `theirs` is on path `mine`, if that stretch of lane
+        is both paths' (exact, and cheap: a city's 50 cars each look at most others within
+        LOOK_AHEAD of them, 50 times a second)."""
+        p, q = self.scenario.road.paths[mine], self.scenario.road.paths[theirs]
+        for s_a, s_b, length in self._shared_with(mine, theirs):
+            d = (s - s_b) % q.length if q.closed else s - s_b
+            if -REAR_OVERHANG <= d <= length:
+                return p.wrap(s_a + d)
+        return None
 
     def plan(self, zone: str, query: PlanQuery) -> tuple[PlanAnswer, float]:
         """Plan in-process under the zone's lock; (answer, compute time in µs)."""
