@@ -411,8 +411,8 @@ class _ZoneBuilder:
         another zone) meet where the later of them enters: a merge there, so the coordinator
         orders them and keeps their rear-end gap — without it neither sees the other."""
         a, b = self.paths[pa], self.paths[pb]
-        if any({c.path_i, c.path_j} == {pa, pb} and c.kind == "merge" for c in found):
-            return []
+        if any({c.path_i, c.path_j} == {pa, pb} for c in found):
+            return []  # they meet inside (a diverge keeps their gap until they are clear)
         out = []
         for sh in self.relation(pa, pb).shared:
             oa = (spans[pa][0] - sh.s_a) % a.length if a.closed else spans[pa][0] - sh.s_a

@@ -232,12 +232,17 @@ def _path_names(ax: Any, m: RoadMap, colour: dict[str, Any]) -> None:
     for pid, p in m.paths.items():
         q = p.pose(0.0)
         starts[(round(q.x, 3), round(q.y, 3))].append(pid)
+    xs = [x for p in m.paths.values() for x in _xy(p, 0.0, p.length)[0]]
+    lo, hi = min(xs), max(xs)
     for pids in starts.values():
         q = m.paths[pids[0]].pose(0.0)
         c = colour[pids[0]] if len(pids) == 1 else "0.2"
+        # near the map's left or right edge the label reaches inwards, not off the axes
+        ha = "left" if q.x < lo + 0.15 * (hi - lo) else (
+            "right" if q.x > hi - 0.15 * (hi - lo) else "center")
         ax.annotate(" ".join(pids), (q.x, q.y), xytext=(-9 * math.cos(q.heading),
                     -9 * math.sin(q.heading)), textcoords="offset points", color=c,
-                    fontsize=8.5, fontweight="bold", ha="center", va="center", zorder=6,
+                    fontsize=8.5, fontweight="bold", ha=ha, va="center", zorder=6,
                     bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": c, "lw": 0.8})
 
 
@@ -298,5 +303,5 @@ def _conflicts(ax: Any, z: Zone, labels: bool) -> None:
 def _zone_label(ax: Any, m: RoadMap, z: Zone) -> None:
     zp = next(iter(z.paths.values()))
     q = m.paths[zp.path].pose(zp.entry_s)
-    ax.annotate(f"zone {z.id}", (q.x, q.y), xytext=(0, -14), textcoords="offset points",
+    ax.annotate(f"zone {z.id}", (q.x, q.y), xytext=(0, -22), textcoords="offset points",
                 fontsize=8, style="italic", color="0.3", ha="center", zorder=6)

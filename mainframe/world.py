@@ -188,8 +188,9 @@ class World:
             human.passes_done += 1
 
     def progress(self) -> tuple[int, int]:
-        """(done, total): CAVs parked and the scenario's human cars through their passes,
-        of the CAVs still under control and those human cars — a run ends at done = total."""
+        """(done, total): CAVs parked (or lapping on, their route done) and the scenario's
+        human cars through their passes, of the CAVs still under control and those human
+        cars — a run ends at done = total."""
         done = total = 0
         for cav in self.cavs.values():
             if cav.id in self.humans:
@@ -197,7 +198,8 @@ class World:
                 done += cav.passes_done >= cav.params.passes * len(cav.zones())
             elif cav.mode not in ("human", "failed"):
                 total += 1
-                done += cav.mode == "parked"
+                done += cav.mode == "parked" or (  # a car that laps on, its route done
+                    cav.params.lap_on and cav.passes_done >= cav.params.passes * len(cav.zones()))
         return done, total
 
     def take_over(self, cav: CavCore, mode: Literal["human", "failed"] = "human") -> None:

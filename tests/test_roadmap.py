@@ -12,8 +12,8 @@ from mainframe.mapfile import load_map, map_names
 from mainframe.roadmap import Path, Segment
 from mainframe.zone import Conflict
 
-SHIPPED = ["corridor", "intersection", "lane_drop", "merge", "passing", "platoon", "roundabout",
-           "speed_reduction"]
+SHIPPED = ["city", "corridor", "intersection", "lane_drop", "merge", "passing", "platoon",
+           "roundabout", "speed_reduction"]
 
 
 def test_every_map_is_shipped() -> None:

@@ -30,7 +30,12 @@ def _brute(succ: dict[str, list[str]], costs: dict[str, float], a: str, b: str) 
     return best
 
 
-@pytest.mark.parametrize("name", map_names())
+# every simple path between every pair: fine for a bottleneck's map, not for the city's 124
+# segments (its graph has too many; its routes are checked on its loops in test_city)
+SMALL_MAPS = [m for m in map_names() if m != "city"]
+
+
+@pytest.mark.parametrize("name", SMALL_MAPS)
 @pytest.mark.parametrize("objective", ["time", "length"])
 def test_every_route_is_as_cheap_as_the_brute_forces_best(name, objective) -> None:
     road = load_map(name)

@@ -1,7 +1,9 @@
 """`minicity bench sim --cars 50 --drones 10 [--humans 2] --json`: the lab's full size in sim.
 
 The generated city of `bench fleet`, run in `--mode sim`: every process's shell in this one
-process on the virtual clock, for `--seconds` of simulated time. Keys (contract):
+process on the virtual clock, for `--seconds` of simulated time; or with `--scenario NAME
+[--variant V]` a shipped scenario as it is (`--scenario city`: 50 cars through 12 zones).
+Keys (contract):
 - `sim_s`: simulated seconds (the processes' start to the run's end); `wall_s`: what they
   took; `realtime_factor` = sim_s / wall_s;
 - `cpu_s_per_car_s`: this process's CPU seconds per car per simulated second;
@@ -25,7 +27,7 @@ from lab.bench import emit
 from lab.bench.fleet import city
 from lab.runner import run_sim
 from mainframe.results import compute, read_log
-from mainframe.scenario import load_scenario
+from mainframe.scenario import Scenario, load_scenario
 from minicity.arguments import Integer, Real, out_dir
 from minicity.errors import InputError
 from vehicle_agent.agent_cli import AgentShell
@@ -38,32 +40,46 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--humans", type=Integer(0, 200), default=0,
                         help="of the cars, this many driven by scripted humans")
     parser.add_argument("--seconds", type=Real(1, 3600), default=60.0, help="the run's duration")
+    parser.add_argument("--scenario", help="a scenario (name or file) instead of the generated "
+                        "fleet; --cars, --drones, --humans, --seconds are then its own")
+    parser.add_argument("--variant", help="with --scenario: one of its variants")
     parser.add_argument("--out", type=out_dir,
                         help="keep the run here (default: a temporary directory)")
 
 
 def check(args: argparse.Namespace) -> None:
+    if args.variant and not args.scenario:
+        raise InputError("--variant", "", "needs --scenario")
     if args.humans > args.cars:
         raise InputError("--humans", "", f"must be within 0–{args.cars}, got {args.humans}")
 
 
 def run(args: argparse.Namespace) -> int:
     check(args)
-    emit({"bench": "sim", **measure(args.cars, args.drones, args.humans, args.seconds, args.out)})
+    scenario = load_scenario(args.scenario, args.variant) if args.scenario else None
+    emit({"bench": "sim", **measure(args.cars, args.drones, args.humans, args.seconds, args.out,
+                                    scenario, args.variant)})
     return 0
 
 
 def measure(cars: int, drones: int, humans: int, seconds: float,
-            keep: str | None = None) -> dict[str, Any]:
-    """One run of the generated city in sim: the keys above, and what a car-second took
-    (`per_car_s`: the clock's calls, recorded messages, CAN frames, physics steps)."""
+            keep: str | None = None, scenario: Scenario | None = None,
+            variant: str | None = None) -> dict[str, Any]:
+    """One run in sim of the generated city (or of `scenario`): the keys above, and what a
+    car-second took (`per_car_s`: the clock's calls, recorded messages, CAN frames, physics
+    steps)."""
+    if scenario is not None:
+        spec = scenario.spec
+        cars, drones = len(spec.vehicles), len(spec.drones)
+        humans = sum(v.human for v in spec.vehicles)
     with tempfile.TemporaryDirectory(prefix="minicity-sim-") as tmp:
         out = Path(keep or tmp)
         out.mkdir(parents=True, exist_ok=True)
-        scenario = load_scenario(str(city(cars, drones, seconds, out, humans=humans)))
+        if scenario is None:
+            scenario = load_scenario(str(city(cars, drones, seconds, out, humans=humans)))
         mcap = out / "run.mcap"
         wall, cpu = time.perf_counter(), time.process_time()
-        (sim,) = run_sim(scenario, [1], out, mcap, None, f"sim{os.getpid()}")
+        (sim,) = run_sim(scenario, [1], out, mcap, variant, f"sim{os.getpid()}")
         wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
         a, b = sim.window
         res = compute(scenario, read_log(mcap, f"sim{os.getpid()}", a, b), "sim", 1)
