@@ -84,9 +84,10 @@ def test_sim_agrees_with_hil(both, name, variant, seed):
         travel = first.get("planned_T_s") or s["actual_exit_s"] - first["entry_s"]
         tol = 0.02 * travel
         if h["stops"] or s["stops"]:
-            # it waited before its entry and retried, on a grid of CavParams.retry_s: the two
-            # modes may be a retry apart
-            tol = max(tol, CavParams().retry_s)
+            # it waited before its entry and retried, on a grid of CavParams.retry_s: for the
+            # way out of the zone to clear (don't block the box), then for a plan — the two
+            # modes may be two retries apart (seen in CI: 0.56 s, mixed, car 8)
+            tol = max(tol, 2.0 * CavParams().retry_s)
         if any(v["passes"][0].get("replans") for v in (h, s)):
             # pushed off its plan (in hil: a pose or command late on a loaded host; seen in
             # CI, 0.8 s in a 9.2 s pass) it was planned again from where it was, slower
