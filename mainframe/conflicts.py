@@ -395,6 +395,7 @@ class _ZoneBuilder:
                     self.fail(outside, "", f"the {e.kind} with {inside} at ({e.x:.3f}, "
                               f"{e.y:.3f}) is inside the zone on {inside} but not on {outside}")
             found.extend(self.shared_at_entry(pa, pb, spans, found))
+        self.no_head_on(found)
         found.sort(key=lambda c: (self.order.index(c.path_i), c.s_i))
         out = tuple(replace(c, node=f"n{i + 1}", near_i=self.near(c.path_i, c.s_i, c.path_j,
                                                                    c.kind, spans),
@@ -404,6 +405,21 @@ class _ZoneBuilder:
                     for i, c in enumerate(found))
         zpaths = {ps.path: self.zone_path(ps, spans, out) for ps in self.spec.paths}
         return Zone(self.spec.id, zpaths, out, self.spec.kind)
+
+    def no_head_on(self, found: list[Conflict]) -> None:
+        """Refuse two paths that cross twice, near each other (2 × CLEARANCE) and in opposite
+        orders: between the points their cars drive at each other, and a plan orders each
+        point alone (it may let one car through first at one point and the other at the
+        next: the city's first four-ways did). Crossings far apart are two encounters."""
+        crosses = [c for c in found if c.kind == "cross"]
+        for k, c in enumerate(crosses):
+            for d in crosses[k + 1:]:
+                if ({c.path_i, c.path_j} == {d.path_i, d.path_j}
+                        and math.hypot(c.x - d.x, c.y - d.y) < 2.0 * CLEARANCE
+                        and (c.s_i - _s_on(d, c.path_i)) * (c.s_j - _s_on(d, c.path_j)) < 0.0):
+                    self.fail(c.path_i, "", f"meets {c.path_j} head-on: they cross at "
+                              f"({c.x:.3f}, {c.y:.3f}) and ({d.x:.3f}, {d.y:.3f}) in opposite "
+                              "orders (widen the turns so that they pass or cross once)")
 
     def shared_at_entry(self, pa: str, pb: str, spans: dict[str, tuple[float, float]],
                         found: list[Conflict]) -> list[Conflict]:
@@ -567,6 +583,11 @@ def _distance_along(p: Path, entry: float, q: Path) -> Callable[[float], float]:
         return q.project(pose.x, pose.y).distance
 
     return dist
+
+
+def _s_on(c: Conflict, pid: str) -> float:
+    """Zone-local s of conflict c on path pid (one of its two)."""
+    return c.s_i if c.path_i == pid else c.s_j
 
 
 def _walk(dist: Callable[[float], float], s: float, direction: float, length: float) -> float:

@@ -149,6 +149,34 @@ def test_lanes_driven_both_ways_are_refused() -> None:
     assert err.field == "paths.P1" and "opposite directions" in err.reason
 
 
+# P2 turns back across P1: up at x = x0, a half circle of radius r, down at x = x0 - 2r
+U_TURN = """\
+segments:
+  a:  {start: [0, 0, 0], length: 2.0}
+  c:  {start: [X0, -0.5, 90], length: 0.6}
+  d:  {after: c, radius: R, angle: 180}
+  e:  {after: d, length: 1.2}
+paths:
+  P1: {segments: [a]}
+  P2: {segments: [c, d, e]}
+zones:
+  z:
+    paths:
+      P1: {entry: 0.0, length: 2.0, priority: true}
+      P2: {entry: 0.0, length: 2.1, sign: yield}
+"""
+
+
+def test_paths_that_cross_twice_close_in_opposite_orders_are_refused() -> None:
+    """Two crossings 0.2 m apart in opposite orders (the city's first four-ways: opposite
+    left turns met head-on) are refused; 0.6 m apart they are two encounters."""
+    err = _error(U_TURN.replace("X0", "1.1").replace("R", "0.1"))
+    assert err.field == "zones.z.paths.P1"
+    assert "meets P2 head-on" in err.reason and "(0.900, 0.000) and (1.100, 0.000)" in err.reason
+    zone = decode_map(U_TURN.replace("X0", "1.3").replace("R", "0.3"), "m.yaml").zones["z"]
+    assert [c.kind for c in zone.conflicts] == ["cross", "cross"]
+
+
 def test_zone_entry_before_first_conflict_and_default_lines() -> None:
     text = GOOD.replace("P2: {entry: 0.0, length: 2.0, sign: yield}",
                         "P2: {entry_before_conflict: 0.5, exit_after_conflict: 0.5, sign: yield}")

@@ -17,7 +17,10 @@ from pathlib import Path
 from typing import TextIO
 
 LANE = 0.09  # half the spacing of a two-way street's lanes
-TURN = 0.3  # left turns at junctions
+TURN = 0.3  # left turns at the ring road's junctions
+# left turns at the four-ways: wide enough that opposite left turns pass in front of each
+# other 0.2 m apart (at 0.3 m they met head-on, 6 mm apart, crossing twice)
+X_TURN = 0.55
 CORNER = 0.6  # the ring road's corners
 RHO = 0.3  # roundabout entry / exit arcs
 XS = (-2.4, -0.8, 0.8, 2.4)  # streets x
@@ -157,38 +160,41 @@ def block(col: int, row: int) -> Turtle:
     yt = y1 if not south else y1 + LANE  # top edge, westbound
     xl = x0 if west else x0 - LANE  # left edge, southbound
     t = Turtle(f"b{row}{col}", (x0 + x1) / 2.0, yb, 0.0)
+
+    def r(x: float, y: float) -> float:
+        return X_TURN if y == YS[1] else TURN  # the middle street's corners are four-ways
     if east and south:
         t.to_x(x1 - CORNER)
         t.left(CORNER)
     elif east:
         t.roundabout(RE, R_IN, 180.0, 90.0)
     else:
-        t.to_x(xr - TURN)
-        t.left()
+        t.to_x(xr - r(x1, y0))
+        t.left(r(x1, y0))
     if east and south:
         t.roundabout(RE, R_IN, 270.0, 180.0)
     elif east:
         t.to_y(y1 - CORNER)
         t.left(CORNER)
     else:
-        t.to_y(yt - TURN)
-        t.left()
+        t.to_y(yt - r(x1, y1))
+        t.left(r(x1, y1))
     if west and not south:
         t.to_x(x0 + CORNER)
         t.left(CORNER)
     elif west:
         t.roundabout(RW, R_IN, 0.0, 270.0)
     else:
-        t.to_x(xl + TURN)
-        t.left()
+        t.to_x(xl + r(x0, y1))
+        t.left(r(x0, y1))
     if west and south:
         t.to_y(y0 + CORNER)
         t.left(CORNER)
     elif west:
         t.roundabout(RW, R_IN, 90.0, 0.0)
     else:
-        t.to_y(yb + TURN)
-        t.left()
+        t.to_y(yb + r(x0, y0))
+        t.left(r(x0, y0))
     t.to_x(t.x0)
     return t
 

@@ -36,22 +36,22 @@ segments:
   o_17: {after: o_16, length: 1.8000000000000003}
   b00_01: {start: [-1.6, -1.6, 0.0], length: 0.5900000000000001}
   b00_02: {after: b00_01, radius: 0.3, angle: 90.0}
-  b00_03: {after: b00_02, length: 1.09}
-  b00_04: {after: b00_03, radius: 0.3, angle: 90.0}
-  b00_05: {after: b00_04, length: 0.8440394753928804}
+  b00_03: {after: b00_02, length: 0.84}
+  b00_04: {after: b00_03, radius: 0.55, angle: 90.0}
+  b00_05: {after: b00_04, length: 0.5940394753928802}
   b00_06: {after: b00_05, radius: 0.3, angle: -49.45839812649547}
   b00_07: {after: b00_06, radius: 0.3, angle: 188.9167962529909}
   b00_08: {after: b00_07, radius: 0.3, angle: -49.45839812649547}
-  b00_09: {after: b00_08, length: 0.5440394753928806}
+  b00_09: {after: b00_08, length: 0.5440394753928804}
   b00_10: {after: b00_09, radius: 0.6, angle: 90.0}
   b00_11: {after: b00_10, length: 0.20000000000000062}
   b01_01: {start: [0.0, -1.6, 0.0], length: 0.5900000000000001}
   b01_02: {after: b01_01, radius: 0.3, angle: 90.0}
-  b01_03: {after: b01_02, length: 1.09}
-  b01_04: {after: b01_03, radius: 0.3, angle: 90.0}
-  b01_05: {after: b01_04, length: 1.1800000000000004}
-  b01_06: {after: b01_05, radius: 0.3, angle: 90.0}
-  b01_07: {after: b01_06, length: 1.0900000000000003}
+  b01_03: {after: b01_02, length: 0.84}
+  b01_04: {after: b01_03, radius: 0.55, angle: 90.0}
+  b01_05: {after: b01_04, length: 0.6800000000000002}
+  b01_06: {after: b01_05, radius: 0.55, angle: 90.0}
+  b01_07: {after: b01_06, length: 0.8400000000000001}
   b01_08: {after: b01_07, radius: 0.3, angle: 90.0}
   b01_09: {after: b01_08, length: 0.5900000000000003}
   b02_01: {start: [1.6, -1.6, 0.0], length: 0.19999999999999973}
@@ -60,31 +60,31 @@ segments:
   b02_04: {after: b02_03, radius: 0.3, angle: -49.45839812649547}
   b02_05: {after: b02_04, radius: 0.3, angle: 188.91679625299093}
   b02_06: {after: b02_05, radius: 0.3, angle: -49.45839812649547}
-  b02_07: {after: b02_06, length: 0.8440394753928804}
-  b02_08: {after: b02_07, radius: 0.3, angle: 90.0}
-  b02_09: {after: b02_08, length: 1.0900000000000003}
+  b02_07: {after: b02_06, length: 0.5940394753928802}
+  b02_08: {after: b02_07, radius: 0.55, angle: 90.0}
+  b02_09: {after: b02_08, length: 0.8400000000000002}
   b02_10: {after: b02_09, radius: 0.3, angle: 90.0}
-  b02_11: {after: b02_10, length: 0.5900000000000003}
-  b10_01: {start: [-1.6, -0.09, 0.0], length: 0.5900000000000001}
-  b10_02: {after: b10_01, radius: 0.3, angle: 90.0}
-  b10_03: {after: b10_02, length: 1.09}
+  b02_11: {after: b02_10, length: 0.5900000000000001}
+  b10_01: {start: [-1.6, -0.09, 0.0], length: 0.33999999999999986}
+  b10_02: {after: b10_01, radius: 0.55, angle: 90.0}
+  b10_03: {after: b10_02, length: 0.84}
   b10_04: {after: b10_03, radius: 0.3, angle: 90.0}
-  b10_05: {after: b10_04, length: 0.79}
+  b10_05: {after: b10_04, length: 0.7899999999999996}
   b10_06: {after: b10_05, radius: 0.6, angle: 90.0}
   b10_07: {after: b10_06, length: 0.5440394753928801}
   b10_08: {after: b10_07, radius: 0.3, angle: -49.45839812649547}
   b10_09: {after: b10_08, radius: 0.3, angle: 188.91679625299093}
   b10_10: {after: b10_09, radius: 0.3, angle: -49.458398126495474}
   b10_11: {after: b10_10, length: 0.25403947539287985}
-  b11_01: {start: [0.0, -0.09, 0.0], length: 0.5900000000000001}
-  b11_02: {after: b11_01, radius: 0.3, angle: 90.0}
-  b11_03: {after: b11_02, length: 1.09}
+  b11_01: {start: [0.0, -0.09, 0.0], length: 0.33999999999999997}
+  b11_02: {after: b11_01, radius: 0.55, angle: 90.0}
+  b11_03: {after: b11_02, length: 0.84}
   b11_04: {after: b11_03, radius: 0.3, angle: 90.0}
-  b11_05: {after: b11_04, length: 1.1800000000000004}
+  b11_05: {after: b11_04, length: 1.1800000000000002}
   b11_06: {after: b11_05, radius: 0.3, angle: 90.0}
-  b11_07: {after: b11_06, length: 1.0900000000000003}
-  b11_08: {after: b11_07, radius: 0.3, angle: 90.0}
-  b11_09: {after: b11_08, length: 0.5900000000000003}
+  b11_07: {after: b11_06, length: 0.8400000000000002}
+  b11_08: {after: b11_07, radius: 0.55, angle: 90.0}
+  b11_09: {after: b11_08, length: 0.3400000000000003}
   b12_01: {start: [1.6, -0.09, 0.0], length: 0.2540394753928801}
   b12_02: {after: b12_01, radius: 0.3, angle: -49.45839812649547}
   b12_03: {after: b12_02, radius: 0.3, angle: 188.91679625299096}
@@ -93,9 +93,9 @@ segments:
   b12_06: {after: b12_05, radius: 0.6, angle: 90.0}
   b12_07: {after: b12_06, length: 0.7899999999999998}
   b12_08: {after: b12_07, radius: 0.3, angle: 90.0}
-  b12_09: {after: b12_08, length: 1.09}
-  b12_10: {after: b12_09, radius: 0.3, angle: 90.0}
-  b12_11: {after: b12_10, length: 0.5900000000000003}
+  b12_09: {after: b12_08, length: 0.84}
+  b12_10: {after: b12_09, radius: 0.55, angle: 90.0}
+  b12_11: {after: b12_10, length: 0.3400000000000003}
   belt_01: {start: [-3.2, 2.2, 270.0], length: 4.6}
   belt_02: {after: belt_01, radius: 0.6, angle: 90.0}
   belt_03: {after: belt_02, length: 5.200000000000001}

@@ -20,12 +20,12 @@ variants:
   small:
     vehicles:
       - {id: "1", path: o, start_s: 12.848, release_s: 4.00, entry_speed: 0.3, passes: 3, lap_on: true}
-      - {id: "2", path: b00, start_s: 5.813, release_s: 4.00, entry_speed: 0.3, passes: 6, lap_on: true}
-      - {id: "3", path: b01, start_s: 4.541, release_s: 4.00, entry_speed: 0.3, passes: 6, lap_on: true}
-      - {id: "4", path: b02, start_s: 6.490, release_s: 4.00, entry_speed: 0.3, passes: 6, lap_on: true}
-      - {id: "5", path: b10, start_s: 3.482, release_s: 4.00, entry_speed: 0.3, passes: 6, lap_on: true}
-      - {id: "6", path: b11, start_s: 4.535, release_s: 4.00, entry_speed: 0.3, passes: 6, lap_on: true}
-      - {id: "7", path: b12, start_s: 3.081, release_s: 4.00, entry_speed: 0.3, passes: 6, lap_on: true}
+      - {id: "2", path: b00, start_s: 5.706, release_s: 4.00, entry_speed: 0.3, passes: 6, lap_on: true}
+      - {id: "3", path: b01, start_s: 4.450, release_s: 4.00, entry_speed: 0.3, passes: 6, lap_on: true}
+      - {id: "4", path: b02, start_s: 6.503, release_s: 4.00, entry_speed: 0.3, passes: 6, lap_on: true}
+      - {id: "5", path: b10, start_s: 3.375, release_s: 4.00, entry_speed: 0.3, passes: 6, lap_on: true}
+      - {id: "6", path: b11, start_s: 4.308, release_s: 4.00, entry_speed: 0.3, passes: 6, lap_on: true}
+      - {id: "7", path: b12, start_s: 2.961, release_s: 4.00, entry_speed: 0.3, passes: 6, lap_on: true}
       - {id: "8", path: belt, start_s: 15.865, release_s: 4.00, entry_speed: 0.3, passes: 2, lap_on: true}
       - {id: "9", path: belt_passing, start_s: 22.963, release_s: 4.00, entry_speed: 0.3, passes: 2, lap_on: true}
       - {id: "10", path: belt_inner, start_s: 2.918, release_s: 4.00, entry_speed: 0.3, passes: 2, lap_on: true}
@@ -34,24 +34,24 @@ vehicles:
   - {id: "2", path: o, start_s: 9.518, release_s: 5.70, entry_speed: 0.3, passes: 3, lap_on: true}
   - {id: "3", path: o, start_s: 13.208, release_s: 7.40, entry_speed: 0.3, passes: 3, lap_on: true}
   - {id: "4", path: o, start_s: 1.750, release_s: 9.10, entry_speed: 0.3, passes: 3, lap_on: true}
-  - {id: "5", path: b00, start_s: 3.049, release_s: 4.00, entry_speed: 0.3, passes: 6, lap_on: true}
-  - {id: "6", path: b00, start_s: 5.573, release_s: 5.70, entry_speed: 0.3, passes: 6, lap_on: true}
-  - {id: "7", path: b00, start_s: 6.293, release_s: 7.40, entry_speed: 0.3, passes: 6, lap_on: true}
-  - {id: "8", path: b01, start_s: 2.929, release_s: 4.00, entry_speed: 0.3, passes: 6, lap_on: true}
-  - {id: "9", path: b01, start_s: 4.541, release_s: 5.70, entry_speed: 0.3, passes: 6, lap_on: true}
-  - {id: "10", path: b01, start_s: 1.283, release_s: 7.40, entry_speed: 0.3, passes: 6, lap_on: true}
-  - {id: "11", path: b02, start_s: 3.083, release_s: 4.00, entry_speed: 0.3, passes: 6, lap_on: true}
-  - {id: "12", path: b02, start_s: 6.450, release_s: 5.70, entry_speed: 0.3, passes: 6, lap_on: true}
+  - {id: "5", path: b00, start_s: 3.026, release_s: 4.00, entry_speed: 0.3, passes: 6, lap_on: true}
+  - {id: "6", path: b00, start_s: 5.466, release_s: 5.70, entry_speed: 0.3, passes: 6, lap_on: true}
+  - {id: "7", path: b00, start_s: 6.186, release_s: 7.40, entry_speed: 0.3, passes: 6, lap_on: true}
+  - {id: "8", path: b01, start_s: 4.410, release_s: 4.00, entry_speed: 0.3, passes: 6, lap_on: true}
+  - {id: "9", path: b01, start_s: 2.826, release_s: 5.70, entry_speed: 0.3, passes: 6, lap_on: true}
+  - {id: "10", path: b01, start_s: 1.243, release_s: 7.40, entry_speed: 0.3, passes: 6, lap_on: true}
+  - {id: "11", path: b02, start_s: 3.043, release_s: 4.00, entry_speed: 0.3, passes: 6, lap_on: true}
+  - {id: "12", path: b02, start_s: 6.383, release_s: 5.70, entry_speed: 0.3, passes: 6, lap_on: true}
   - {id: "13", path: b02, start_s: 0.510, release_s: 7.40, entry_speed: 0.3, passes: 6, lap_on: true}
-  - {id: "14", path: b10, start_s: 3.002, release_s: 4.00, entry_speed: 0.3, passes: 6, lap_on: true}
-  - {id: "15", path: b10, start_s: 3.722, release_s: 5.70, entry_speed: 0.3, passes: 6, lap_on: true}
-  - {id: "16", path: b10, start_s: 6.296, release_s: 7.40, entry_speed: 0.3, passes: 6, lap_on: true}
-  - {id: "17", path: b11, start_s: 1.368, release_s: 4.00, entry_speed: 0.3, passes: 6, lap_on: true}
-  - {id: "18", path: b11, start_s: 4.535, release_s: 5.70, entry_speed: 0.3, passes: 6, lap_on: true}
-  - {id: "19", path: b11, start_s: 6.182, release_s: 7.40, entry_speed: 0.3, passes: 6, lap_on: true}
+  - {id: "14", path: b10, start_s: 2.895, release_s: 4.00, entry_speed: 0.3, passes: 6, lap_on: true}
+  - {id: "15", path: b10, start_s: 3.615, release_s: 5.70, entry_speed: 0.3, passes: 6, lap_on: true}
+  - {id: "16", path: b10, start_s: 6.069, release_s: 7.40, entry_speed: 0.3, passes: 6, lap_on: true}
+  - {id: "17", path: b11, start_s: 1.305, release_s: 4.00, entry_speed: 0.3, passes: 6, lap_on: true}
+  - {id: "18", path: b11, start_s: 4.308, release_s: 5.70, entry_speed: 0.3, passes: 6, lap_on: true}
+  - {id: "19", path: b11, start_s: 5.931, release_s: 7.40, entry_speed: 0.3, passes: 6, lap_on: true}
   - {id: "20", path: b12, start_s: 2.361, release_s: 4.00, entry_speed: 0.3, passes: 6, lap_on: true}
   - {id: "21", path: b12, start_s: 3.081, release_s: 5.70, entry_speed: 0.3, passes: 6, lap_on: true}
-  - {id: "22", path: b12, start_s: 6.497, release_s: 7.40, entry_speed: 0.3, passes: 6, lap_on: true}
+  - {id: "22", path: b12, start_s: 6.394, release_s: 7.40, entry_speed: 0.3, passes: 6, lap_on: true}
   - {id: "23", path: belt, start_s: 13.625, release_s: 4.00, entry_speed: 0.3, passes: 2, lap_on: true}
   - {id: "24", path: belt, start_s: 14.865, release_s: 5.70, entry_speed: 0.3, passes: 2, lap_on: true}
   - {id: "25", path: belt, start_s: 16.105, release_s: 7.40, entry_speed: 0.3, passes: 2, lap_on: true}
