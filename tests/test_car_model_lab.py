@@ -178,14 +178,45 @@ def test_the_agent_measures_its_drives_lag_and_scale():
     for k in range(600):
         v_cmd = 0.4 if (k // 100) % 2 == 0 else 0.15  # steps up and down every 2 s
         motor.command("rpm", LAB_CAR.erpm(v_cmd), t_ns / 1e9)
+        model.on_command(t_ns, v_cmd)
         for _ in range(4):
             t_ns += 5_000_000
             motor.step(0.005, t_ns / 1e9)
-        model.on_status(t_ns, motor.state.v, v_cmd)
+        model.on_status(t_ns, motor.state.v)
         model.on_travel(motor.state.v * 0.02, 1.1 * motor.state.v * 0.02)
     assert model.tau == pytest.approx(0.46, rel=0.15)
     assert model.scale == pytest.approx(1.1, rel=0.01)
     assert DriveModel().tau is None and DriveModel().scale == 1.0
+
+
+@pytest.mark.parametrize("tau", [0.06, 0.46])
+@pytest.mark.parametrize("offset_ms", [5, 10, 15])
+def test_the_lag_fit_holds_when_the_set_point_moves_every_step(tau: float,
+                                                               offset_ms: int) -> None:
+    """A new set-point every 20 ms, statuses between them: each sample is fitted against the
+    set-points in force over its interval (against the latest one, τ 0.06 s came out 1 s)."""
+    rng = random.Random(1)
+    model, motor = DriveModel(), Motor(MotorParams(tau_s=tau))
+    for ms in range(30_000):
+        t_ns = ms * 1_000_000
+        if ms % 20 == 0:
+            v_cmd = 0.3 + 0.1 * rng.uniform(-1.0, 1.0)
+            motor.command("rpm", LAB_CAR.erpm(v_cmd), t_ns / 1e9)
+            model.on_command(t_ns, v_cmd)
+        motor.step(0.001, t_ns / 1e9)
+        if ms % 20 == offset_ms:
+            model.on_status(t_ns, motor.state.v)
+    assert model.tau == pytest.approx(tau, rel=0.15)
+
+
+def test_braking_is_no_sample_of_the_lag() -> None:
+    model, motor = DriveModel(), Motor(MotorParams(tau_s=0.2))
+    for k in range(200):
+        t_ns = k * 20_000_000
+        model.on_command(t_ns, None)
+        motor.step(0.02, t_ns / 1e9)
+        model.on_status(t_ns + 10_000_000, 0.3 - 0.001 * k)
+    assert model.tau is None
 
 
 def test_an_agent_whose_wheels_roll_further_than_nominal_learns_it_and_commands_less():

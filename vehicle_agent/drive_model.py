@@ -11,8 +11,11 @@ both, online, from what it has anyway:
   the motor controller's status (wheel speed) while it follows a set-point, with exponential
   forgetting. The slope dv/dt is the noisy side (a status is stamped on arrival), so it is
   the one regressed on: fitted the other way round its noise would shrink τ (by a third,
-  measured in a run). Samples near the current limit, or with the set-point next to the
-  speed, say nothing of τ and are skipped.
+  measured in a run). The set-point of a sample is the one in force over its interval, time
+  averaged: the agent sends one every step, and fitted against the latest one τ came out up
+  to 16 times too long (a lag the wheels had not yet had time to answer), which made the
+  tracker's lead overshoot and the set-points swing wider still. Samples near the current
+  limit, or with the set-point next to the speed, say nothing of τ and are skipped.
 
 Until a figure has been measured, the nominal one holds (κ = 1; τ None: the tracker's nominal
 lag). Pure.
@@ -44,6 +47,10 @@ class DriveModel:
     _sll: float = 0.0  # τ fit: Σ lag², Σ accel · lag (lag = v_cmd − v)
     _sal: float = 0.0
     _last: tuple[int, float] | None = None  # (t_ns, v) of the last status
+    _cmd: float | None = None  # [m/s, nominal] the set-point in force (None: braking)
+    _cmd_ns: int = 0  # since when it counts towards this interval
+    _cmd_area: float = 0.0  # [m] ∫ set-point dt since the last status
+    _cmd_gap: bool = True  # part of this interval was not under a set-point
 
     @property
     def tau(self) -> float | None:
@@ -54,16 +61,36 @@ class DriveModel:
         lo, hi = p.tau_range
         return max(lo, min(hi, self._sll / self._sal))
 
-    def on_status(self, t_ns: int, v: float, v_cmd: float | None) -> None:
-        """A wheel speed `v` [m/s, nominal] at `t_ns`, the controller told `v_cmd` since the
-        last status (None: it was braking or released: not a sample of the speed loop)."""
+    def on_command(self, t_ns: int, v_cmd: float | None) -> None:
+        """The agent told the controller `v_cmd` [m/s, nominal] at `t_ns` (None: brake or
+        release: not the speed loop)."""
+        self._close(t_ns)
+        self._cmd = v_cmd
+
+    def _close(self, t_ns: int) -> None:
+        """Count the set-point in force up to `t_ns` into this interval."""
+        dt = t_ns - self._cmd_ns
+        if dt > 0:
+            if self._cmd is None:
+                self._cmd_gap = True
+            else:
+                self._cmd_area += self._cmd * dt / 1e9
+            self._cmd_ns = t_ns
+
+    def on_status(self, t_ns: int, v: float) -> None:
+        """A wheel speed `v` [m/s, nominal] at `t_ns`: one sample of the speed loop, against
+        the set-point in force since the last status."""
         p, last = self.params, self._last
+        self._close(t_ns)
+        area, gap = self._cmd_area, self._cmd_gap
+        self._cmd_area, self._cmd_gap, self._cmd_ns = 0.0, False, max(self._cmd_ns, t_ns)
         self._last = (t_ns, v)
-        if last is None or v_cmd is None or t_ns <= last[0]:
+        if last is None or gap or t_ns <= last[0]:
             return
         t0, v0 = last
-        accel = (v - v0) / ((t_ns - t0) / 1e9)
-        lag = v_cmd - 0.5 * (v + v0)  # at the interval's middle
+        dt = (t_ns - t0) / 1e9
+        accel = (v - v0) / dt
+        lag = area / dt - 0.5 * (v + v0)  # at the interval's middle
         if abs(lag) < p.min_lag or abs(accel) > p.max_accel:
             return
         self._sll = p.forget * self._sll + lag * lag

@@ -113,7 +113,6 @@ class AgentCore:
     _proj: Projection | None = None
     _stop_speed: float | None = None  # [m/s] ramp of a controlled stop
     _last_step_ns: int = 0
-    _sent_v: float | None = None  # [m/s, nominal] the speed set-point in force (None: braking)
     _estop_stamp_ns: int = 0
     v2v: dict[str, V2VState] = field(default_factory=dict)  # the newest state of each car
     accel_cmd: float = 0.0  # [m/s²] what it commands now: its own V2V state's `a`
@@ -190,7 +189,7 @@ class AgentCore:
     def on_status(self, erpm: float, now_ns: int) -> None:
         self.wheel_speed = self.params.car.speed(erpm)
         self.status_rx_ns = now_ns
-        self.drive.on_status(now_ns, self.wheel_speed, self._sent_v)
+        self.drive.on_status(now_ns, self.wheel_speed)
 
     @property
     def speed(self) -> float:
@@ -200,7 +199,8 @@ class AgentCore:
     # --- the step -------------------------------------------------------------------
     def step(self, now_ns: int) -> DriveCommand:
         cmd = self._step(now_ns)
-        self._sent_v = self.params.car.speed(cmd.value) if cmd.kind == "rpm" else None
+        self.drive.on_command(now_ns, self.params.car.speed(cmd.value) if cmd.kind == "rpm"
+                              else None)
         return cmd
 
     def _step(self, now_ns: int) -> DriveCommand:
