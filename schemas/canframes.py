@@ -14,7 +14,9 @@ are not plain integer fields is packed by cantools itself.
 from __future__ import annotations
 
 import functools
+import math
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -105,14 +107,21 @@ def _message(name: str) -> DbcMessage:
 @dataclass(frozen=True, slots=True)
 class _Field:
     """One signal as a bit field of the frame read as one integer: the big-endian reading for
-    a big-endian (Motorola) signal, the little-endian one for a little-endian (Intel) one."""
+    a big-endian (Motorola) signal, the little-endian one for a little-endian (Intel) one;
+    with what coding it checks, looked up once."""
 
     name: str
     little: bool
     shift: int
     length: int
     signed: bool
-    conversion: Any  # cantools' scaled ↔ raw conversion of the signal
+    to_raw: Callable[[float], int | float]  # cantools' conversion of the signal, both ways
+    to_scaled: Callable[[int, bool], Any]
+    lo: int  # the raw range the field holds
+    hi: int
+    minimum: float  # the DBC's range (±inf where it gives none)
+    maximum: float
+    slack: float  # half an LSB: what a decoded value may lie beyond the range
 
 
 def _alone(m: DbcMessage, name: str, raw: int) -> int:
@@ -138,18 +147,28 @@ def _layout(name: str) -> tuple[_Field, ...] | None:
         shift = (mask & -mask).bit_length() - 1
         if shift < 0 or mask >> shift != ones or _alone(m, sig.name, 1) != 1 << shift:
             return None  # not contiguous, or not in the order read
-        fields.append(_Field(sig.name, sig.byte_order == "little_endian", shift, sig.length,
-                             sig.is_signed, sig.conversion))
+        lo, hi = (-(1 << (sig.length - 1)), (1 << (sig.length - 1)) - 1) if sig.is_signed \
+            else (0, ones)
+        fields.append(_Field(
+            sig.name, sig.byte_order == "little_endian", shift, sig.length, sig.is_signed,
+            sig.conversion.numeric_scaled_to_raw, sig.conversion.raw_to_scaled, lo, hi,
+            -math.inf if sig.minimum is None else sig.minimum,
+            math.inf if sig.maximum is None else sig.maximum, abs(sig.scale) / 2))
     return tuple(fields)
 
 
-def _pack(m: DbcMessage, fields: tuple[_Field, ...], signals: dict[str, Any]) -> bytes:
+def _pack(m: DbcMessage, fields: tuple[_Field, ...], signals: dict[str, Any],
+          strict: bool = True) -> bytes:
+    """The frame's data; a raw value its field cannot hold is an error, and (`strict`) a
+    value outside its DBC range."""
     big = little = 0
     for f in fields:
-        raw = int(f.conversion.numeric_scaled_to_raw(signals[f.name]))
-        lo, hi = (-(1 << (f.length - 1)), (1 << (f.length - 1)) - 1) if f.signed \
-            else (0, (1 << f.length) - 1)
-        if not lo <= raw <= hi:
+        value = signals[f.name]
+        if strict and not f.minimum <= value <= f.maximum:
+            raise ValueError(f"{m.name}.{f.name} = {value} is outside "
+                             f"[{f.minimum}, {f.maximum}]")
+        raw = int(f.to_raw(value))
+        if not f.lo <= raw <= f.hi:
             raise ValueError(f"{m.name}.{f.name}: raw value {raw} does not fit {f.length} bits")
         raw &= (1 << f.length) - 1
         if f.little:
@@ -167,23 +186,23 @@ def _unpack(fields: tuple[_Field, ...], data: bytes) -> dict[str, float]:
         raw = ((little if f.little else big) >> f.shift) & ((1 << f.length) - 1)
         if f.signed and raw >> (f.length - 1):
             raw -= 1 << f.length
-        out[f.name] = float(f.conversion.raw_to_scaled(raw, False))
+        out[f.name] = float(f.to_scaled(raw, False))
     return out
 
 
 def _encode(m: DbcMessage, signals: dict[str, Any]) -> bytes:
     """Encode through the DBC; out-of-range values are an error, checked here once (cantools'
     own strict check costs three times the encoding)."""
+    fields = _layout(m.name)
+    if fields is not None:
+        return _pack(m, fields, signals)
     for sig in m.signals:
         value = signals[sig.name]
         if (sig.minimum is not None and value < sig.minimum) or (
                 sig.maximum is not None and value > sig.maximum):
             raise ValueError(f"{m.name}.{sig.name} = {value} is outside "
                              f"[{sig.minimum}, {sig.maximum}]")
-    fields = _layout(m.name)
-    if fields is None:
-        return bytes(m.encode(signals, scaling=True, strict=False))
-    return _pack(m, fields, signals)
+    return bytes(m.encode(signals, scaling=True, strict=False))
 
 
 def _check_node(node: int) -> int:
@@ -211,8 +230,15 @@ def servo_frame(name: str, **signals: float) -> can.Message:
     """A servo frame (SERVO_CMD or SERVO_STATUS); its checksum is filled in here."""
     m = _message(name)
     values: dict[str, Any] = {**signals, "Checksum": 0}
-    values["Checksum"] = _servo_checksum(_encode(m, values))
-    return can.Message(arbitration_id=m.frame_id, is_extended_id=False, data=_encode(m, values))
+    data = _encode(m, values)
+    values["Checksum"] = _servo_checksum(data)
+    fields = _layout(m.name)
+    if fields is None:
+        data = _encode(m, values)
+    else:  # the checksum's bits alone, into the frame encoded with a checksum of 0
+        only = _pack(m, tuple(f for f in fields if f.name == "Checksum"), values)
+        data = bytes(a | b for a, b in zip(data, only, strict=True))
+    return can.Message(arbitration_id=m.frame_id, is_extended_id=False, data=data)
 
 
 def decode(msg: can.Message) -> Frame:
@@ -236,17 +262,26 @@ def decode(msg: can.Message) -> Frame:
     if len(data) != m.length:
         raise FrameError(f"{m.name}: {len(data)} data bytes, expected {m.length}")
     fields = _layout(m.name)
+    if fields is not None:
+        signals = _unpack(fields, data)
+        if node is None and signals.get("Checksum") != _servo_checksum(data):
+            raise FrameError(f"{m.name}: bad checksum")
+        for f in fields:  # the raw field may hold more than the DBC allows (half an LSB slack)
+            value = signals[f.name]
+            if not f.minimum - f.slack <= value <= f.maximum + f.slack:
+                raise FrameError(f"{m.name}.{f.name} = {value} is outside "
+                                 f"[{f.minimum}, {f.maximum}]")
+        return Frame(m.name, node, signals)
     try:
-        signals = _unpack(fields, data) if fields is not None else m.decode(
-            data, decode_choices=False, scaling=True)
+        decoded = m.decode(data, decode_choices=False, scaling=True)
     except Exception as exc:  # cantools raises several kinds
         raise FrameError(f"{m.name}: {exc}") from None
-    if node is None and signals.get("Checksum") != _servo_checksum(data):
+    if node is None and decoded.get("Checksum") != _servo_checksum(data):
         raise FrameError(f"{m.name}: bad checksum")
     for sig in m.signals:  # the raw field may hold more than the DBC allows (half an LSB slack)
-        value, slack = signals[sig.name], abs(sig.scale) / 2
+        value, slack = decoded[sig.name], abs(sig.scale) / 2
         if (sig.minimum is not None and value < sig.minimum - slack) or (
                 sig.maximum is not None and value > sig.maximum + slack):
             raise FrameError(f"{m.name}.{sig.name} = {value} is outside "
                              f"[{sig.minimum}, {sig.maximum}]")
-    return Frame(m.name, node, {k: float(v) for k, v in signals.items()})
+    return Frame(m.name, node, {k: float(v) for k, v in decoded.items()})

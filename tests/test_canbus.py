@@ -191,7 +191,7 @@ def test_every_frame_packs_and_unpacks_bit_for_bit_as_cantools_does(data):
                 for s in m.signals}
         scaled = {s.name: s.conversion.raw_to_scaled(raws[s.name], False) for s in m.signals}
         expected = bytes(m.encode(raws, scaling=False, strict=False))
-        assert cf._pack(m, fields, scaled) == expected, m.name
+        assert cf._pack(m, fields, scaled, strict=False) == expected, m.name
         decoded = m.decode(expected, decode_choices=False, scaling=True)
         assert cf._unpack(fields, expected) == pytest.approx(
             {k: float(v) for k, v in decoded.items()}, rel=0, abs=1e-12), m.name

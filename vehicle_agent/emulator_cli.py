@@ -74,8 +74,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="ground-truth rate; the process wakes this often (the mocap "
                         "emulator carries truth forward to each exposure: docs/mocap.md)")
     parser.add_argument("--status-hz", type=Real(0, 1000), default=50.0, help="VESC STATUS rate")
-    parser.add_argument("--status4-hz", type=Real(0, 1000), default=50.0)
-    parser.add_argument("--status5-hz", type=Real(0, 1000), default=50.0)
+    parser.add_argument("--status4-hz", type=Real(0, 1000), default=5.0,
+                        help="VESC STATUS_4 rate (the slow status group)")
+    parser.add_argument("--status5-hz", type=Real(0, 1000), default=5.0,
+                        help="VESC STATUS_5 rate (the slow status group)")
     parser.add_argument("--timeout-ms", type=Integer(10, 10_000), default=LAB_TIMEOUT_MS,
                         help="the motor controller's command timeout (VESC timeout_msec)")
     parser.add_argument("--timeout-brake-current", type=Real(0, 100),

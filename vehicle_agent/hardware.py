@@ -25,9 +25,11 @@ TRUTH_HZ = 50.0  # how often an emulated car's ground truth goes out (`minicity 
 @dataclass(frozen=True, slots=True)
 class HardwareParams:
     vesc_id: int = 1
+    # a VESC's two status groups (HARDWARE.md): STATUS at 50 Hz, the slow figures (STATUS_4:
+    # temperatures, input current; STATUS_5: tachometer, voltage) at 5 Hz
     status_hz: float = 50.0
-    status4_hz: float = 50.0
-    status5_hz: float = 50.0
+    status4_hz: float = 5.0
+    status5_hz: float = 5.0
     servo_status_hz: float = 50.0
 
 
