@@ -271,6 +271,17 @@ class Path:
                     return
                 k, lap = 0, lap + total
 
+    def stretch(self, s: float, length: float) -> tuple[tuple[Segment, float, float], ...]:
+        """The pieces (segment, local lo, local hi) of the path from s on for `length`: what
+        `distance_to` measures against."""
+        return tuple((seg, lo, hi) for seg, _, lo, hi in self._window(s, (0.0, length)))
+
+    @staticmethod
+    def distance_to(x: float, y: float,
+                    pieces: tuple[tuple[Segment, float, float], ...]) -> float:
+        """[m] from (x, y) to the nearest point of a `stretch` (its ends not extended)."""
+        return min(seg.project(x, y, lo, hi)[2] for seg, lo, hi in pieces)
+
     def project(self, x: float, y: float, heading: float | None = None, *,
                 hint: float | None = None,
                 window: tuple[float, float] = DEFAULT_WINDOW) -> Projection:

@@ -7,10 +7,14 @@ from __future__ import annotations
 import math
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
+from helpers import examples
 from mainframe.cav import NS, PLAN_DEVIATION_M, CavCore
 from mainframe.mainframe_cli import Mainframe
 from mainframe.mapfile import load_map
+from mainframe.roadmap import Path
 from mainframe.scenario import load_scenario
 from mainframe.world import World
 from minicity.clock import VirtualClock
@@ -20,6 +24,8 @@ from minicity.link import Link
 from schemas.header import Header
 from schemas.vehicle import BodyState, MocapPose, MocapScene, SpeedRef, VehicleStatus
 from vehicle_agent import aeb
+from vehicle_agent.bodies import body_gap, corners
+from vehicle_agent.car import LAB_CAR
 from vehicle_agent.onboard import AgentCore
 
 ROAD = load_map("roundabout")
@@ -149,6 +155,38 @@ ME = _body("car7", 1.0)
 def test_the_obstacle_ahead_is_only_a_body_in_the_lane_ahead(body, gap, v_along):
     got, v = aeb.obstacle_ahead(ROAD.paths["P1"], 1.0, ME, [body], T0)
     assert got == pytest.approx(gap, abs=1e-3) and v == pytest.approx(v_along, abs=1e-6)
+
+
+CITY = load_map("city")
+
+
+def _brute_obstacle(path: Path, s: float, me: BodyState, bodies: list[BodyState]) -> float:
+    """The brake's nearest gap by projecting every body near enough (no stretch test)."""
+    p, best = aeb.AebParams(), math.inf
+    for b in bodies:
+        if b.body == me.body or math.hypot(b.x - me.x, b.y - me.y) > p.look_ahead + LAB_CAR.length:
+            continue
+        pr = path.project(b.x, b.y, None, hint=s, window=(0.0, p.look_ahead))
+        if pr.distance <= p.half_width and path.delta(s, pr.s) > 0.0:
+            best = min(best, body_gap(corners(me.x, me.y, me.yaw), corners(b.x, b.y, b.yaw)))
+    return best
+
+
+@given(st.sampled_from(sorted(CITY.paths)), st.floats(0.0, 1.0), st.lists(
+    st.tuples(st.floats(-1.0, 1.0), st.floats(-1.0, 1.0), st.floats(-math.pi, math.pi)),
+    min_size=1, max_size=8))
+@settings(max_examples=examples(300), deadline=None)
+def test_the_lane_ahead_test_finds_what_projecting_every_body_finds(pid, at, offsets):
+    """The brake measures the lane ahead once and projects only the bodies in it: the same
+    gap as projecting every body, on every route of the city (arcs, loops, open ends)."""
+    path = CITY.paths[pid]
+    s = at * path.length
+    pose = path.pose(s)
+    me = BodyState("car1", T0, pose.x, pose.y, pose.heading)
+    bodies = [BodyState(f"car{k + 2}", T0, pose.x + dx, pose.y + dy, yaw)
+              for k, (dx, dy, yaw) in enumerate(offsets)]
+    gap, _ = aeb.obstacle_ahead(path, s, me, bodies, T0)
+    assert gap == _brute_obstacle(path, s, me, bodies)
 
 
 def test_must_brake_when_the_gap_is_less_than_the_stopping_distance():

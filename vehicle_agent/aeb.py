@@ -41,10 +41,15 @@ def obstacle_ahead(path: Path, s: float, me: BodyState, bodies: list[BodyState],
     reach2 = (p.look_ahead + LAB_CAR.length) ** 2
     oldest = now_ns - p.max_age_s * NS
     mx, my = me.x, me.y
+    # the lane ahead, measured once; past an open path's ends `project` extends it instead
+    pieces = path.stretch(s, p.look_ahead) if path.closed or (
+        0.0 <= s and s + p.look_ahead < path.length) else None
     for b in bodies:
         dx, dy = b.x - mx, b.y - my
         if dx * dx + dy * dy > reach2 or b.body == me.body or b.capture_ns < oldest:
             continue
+        if pieces is not None and path.distance_to(b.x, b.y, pieces) > p.half_width:
+            continue  # out of the lane (what the projection would say, at a third the cost)
         pr = path.project(b.x, b.y, None, hint=s, window=(0.0, p.look_ahead))
         if pr.distance > p.half_width or path.delta(s, pr.s) <= 0.0:
             continue  # out of the lane, or beside or behind the rear axle: not ahead
