@@ -92,7 +92,11 @@ class YieldSign:
         self.rivals = {p: {c.path_j for c in zone.conflicts_of(p)} for p in zone.paths}
 
     def may_go(self, car: ZoneCar, cars: Sequence[ZoneCar]) -> bool:
-        """The merging zone is empty and no priority car is about to enter it."""
+        """The merging zone is empty, no priority car is about to enter it, and no rival
+        yielding at its own line is nearer to it (the nearer goes first: two yield lines
+        whose paths cross, both clear, would otherwise let both cars go in one step)."""
+        mine = self.zone.paths[car.path]
+        turn = (mine.stop_line or 0.0) - car.s, car.id
         for other in cars:
             if other.id == car.id or other.path not in self.rivals[car.path]:
                 continue
@@ -100,6 +104,10 @@ class YieldSign:
             if in_merging_zone(other, zp) and not _held(other, zp):
                 return False
             if zp.priority and zp.merging_zone[0] - self.near <= other.s <= zp.merging_zone[0]:
+                return False
+            if zp.sign == "yield" and zp.stop_line is not None and _held(other, zp) \
+                    and other.s >= zp.stop_line - self.near \
+                    and (zp.stop_line - other.s, other.id) < turn:
                 return False
         return True
 

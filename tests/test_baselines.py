@@ -91,6 +91,30 @@ def test_may_go_only_when_clear(merge_zone: Zone) -> None:
     assert ctrl.may_go(waiting, [waiting, _car("r2", "ramp", waiting.s - 0.3, 0.0)])
 
 
+def test_two_yield_lines_whose_paths_cross_let_one_car_go_at_a_time() -> None:
+    """The city's junctions: two blocks' turns cross, both behind yield lines. Both cars at
+    their lines with the zone clear: the nearer goes, the other waits until it is out (the
+    50-car baseline city collided there when both went in one step)."""
+    zone = load_map("city").zones["t_ne"]
+    ctrl = YieldSign(zone)
+    a, b = zone.paths["b11"], zone.paths["b12"]
+    ca = _car("a", "b11", (a.stop_line or 0.0) - 0.01, 0.0)
+    cb = _car("b", "b12", (b.stop_line or 0.0) - 0.02, 0.0)
+    assert ctrl.may_go(ca, [ca, cb]) and not ctrl.may_go(cb, [ca, cb])
+    tie = replace(cb, s=(b.stop_line or 0.0) - 0.01)
+    assert ctrl.may_go(ca, [ca, tie]) != ctrl.may_go(tie, [ca, tie])  # one, by id
+    far = replace(cb, s=(b.stop_line or 0.0) - 1.0)  # still on its way: no turn yet
+    assert ctrl.may_go(ca, [ca, far])
+    history = _run(zone, ctrl, [replace(ca, v=0.3, s=ca.s - 0.3), replace(cb, v=0.3,
+                                                                            s=cb.s - 0.3)], 30.0)
+    n3 = next(c for c in zone.conflicts if {c.path_i, c.path_j} == {"b11", "b12"})
+    for cars_now in history:
+        inside = [c for c in cars_now if in_merging_zone(c, zone.paths[c.path])
+                  and c.s > (zone.paths[c.path].stop_line or 0.0) + PAST_LINE]
+        assert len(inside) <= 1, (n3.node, inside)
+    assert len(history) < 3000  # both got through
+
+
 def test_yield_car_waits_for_priority_cars_then_goes(merge_zone: Zone) -> None:
     main, ramp = merge_zone.paths["main"], merge_zone.paths["ramp"]
     line = ramp.stop_line or 0.0
