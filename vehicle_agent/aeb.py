@@ -20,6 +20,7 @@ from vehicle_agent.bodies import body_gap, corners
 from vehicle_agent.car import LAB_CAR
 
 NS = 1_000_000_000
+HALF_DIAGONAL = math.hypot(LAB_CAR.length / 2, LAB_CAR.width / 2)  # [m] centre to a corner
 
 
 @dataclass(frozen=True, slots=True)
@@ -37,13 +38,13 @@ def obstacle_ahead(path: Path, s: float, me: BodyState, bodies: list[BodyState],
     ahead of `me` (at path s); (inf, 0) if none. A stale position is conservative for a car
     ahead that moves on; a body crossing the lane has no speed along it."""
     best, best_v = math.inf, 0.0
-    mine: list[tuple[float, float]] | None = None
     reach2 = (p.look_ahead + LAB_CAR.length) ** 2
     oldest = now_ns - p.max_age_s * NS
     mx, my = me.x, me.y
     # the lane ahead, measured once; past an open path's ends `project` extends it instead
     pieces = path.stretch(s, p.look_ahead) if path.closed or (
         0.0 <= s and s + p.look_ahead < path.length) else None
+    near: list[tuple[float, BodyState, float]] = []  # (centre distance, body, its s)
     for b in bodies:
         dx, dy = b.x - mx, b.y - my
         if dx * dx + dy * dy > reach2 or b.body == me.body or b.capture_ns < oldest:
@@ -53,13 +54,25 @@ def obstacle_ahead(path: Path, s: float, me: BodyState, bodies: list[BodyState],
         pr = path.project(b.x, b.y, None, hint=s, window=(0.0, p.look_ahead))
         if pr.distance > p.half_width or path.delta(s, pr.s) <= 0.0:
             continue  # out of the lane, or beside or behind the rear axle: not ahead
-        if mine is None:
-            mine = corners(mx, my, me.yaw)
+        near.append((_centre_distance(me, b), b, pr.s))
+    if not near:
+        return best, best_v
+    mine = corners(mx, my, me.yaw)
+    for d, b, sb in sorted(near, key=lambda n: n[0]):
+        if d - 2.0 * HALF_DIAGONAL >= best:
+            break  # this body and every further one cannot be nearer than the best
         gap = body_gap(mine, corners(b.x, b.y, b.yaw))
         if gap < best:
             best = gap
-            best_v = max(0.0, b.v * math.cos(b.yaw - path.pose(pr.s).heading))
+            best_v = max(0.0, b.v * math.cos(b.yaw - path.pose(sb).heading))
     return best, best_v
+
+
+def _centre_distance(a: BodyState, b: BodyState) -> float:
+    """[m] between two bodies' centres (their footprints lie within HALF_DIAGONAL of them)."""
+    c = LAB_CAR.centre_offset()
+    return math.hypot(b.x + c * math.cos(b.yaw) - a.x - c * math.cos(a.yaw),
+                      b.y + c * math.sin(b.yaw) - a.y - c * math.sin(a.yaw))
 
 
 def must_brake(v: float, gap: float, v_other: float = 0.0, p: AebParams = AebParams()) -> bool:
