@@ -25,6 +25,7 @@ from vehicle_agent.car import LAB_CAR  # noqa: E402
 
 COLORS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
 BIN_M = 0.02  # [m] the speed band's resolution along a zone
+BAND_ROWS = 10  # speed-band panels in one column
 LABEL_CLEARANCE = 0.2  # [m] conflict points nearer in s than this share one label
 Track = list[tuple[float, str, float, float]]  # (t s from the epoch, zone, zone-local s, v)
 
@@ -88,9 +89,16 @@ def speed_bands(scenario: Scenario, runs: list[dict[str, Track]], to: Path) -> P
     over every car on the path in every run."""
     rows = [(p, zid) for zid, z in scenario.road.zones.items() for p in sorted(z.paths)
             if any(v.path == p for v in scenario.spec.vehicles)]
-    fig, axes = plt.subplots(len(rows), 1, figsize=(8, 1.9 * len(rows) + 0.8), squeeze=False)
+    # one column up to BAND_ROWS panels; a city's dozens of zone paths side by side
+    ncols = math.ceil(len(rows) / BAND_ROWS)
+    nrows = math.ceil(len(rows) / ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(8 if ncols == 1 else 4.6 * ncols,
+                                                    1.9 * nrows + 0.8), squeeze=False)
+    panels = [axes[k % nrows, k // nrows] for k in range(len(rows))]  # down each column
+    for ax in axes.flat:
+        ax.set_visible(any(ax is q for q in panels))
     lim = scenario.spec.limits
-    for k, (ax, (p, zid)) in enumerate(zip(axes[:, 0], rows, strict=True)):
+    for k, (ax, (p, zid)) in enumerate(zip(panels, rows, strict=True)):
         bins: dict[int, list[float]] = defaultdict(list)
         for tracks in runs:
             for v in scenario.spec.vehicles:
@@ -114,7 +122,9 @@ def speed_bands(scenario: Scenario, runs: list[dict[str, Track]], to: Path) -> P
         ax.set_ylim(0, 1.15 * lim.vmax)
         ax.set_ylabel(f"{p} in {zid}\nv [m/s]", fontsize=8)
         ax.legend(loc="lower right", fontsize=7)
-    axes[-1, 0].set_xlabel("position in control zone [m] (front bumper)")
+    for col in range(ncols):
+        last = min(len(rows) - 1, (col + 1) * nrows - 1)
+        panels[last].set_xlabel("position in control zone [m] (front bumper)")
     fig.suptitle(f"{scenario.name}: speed against position over {len(runs)} run"
                  f"{'s' if len(runs) > 1 else ''} (vmin dotted, vmax dashed)", fontsize=10)
     return _save(fig, to)
@@ -292,7 +302,9 @@ def _split(pts: list[tuple[float, float]], gap_s: float = 0.5
 
 
 def _save(fig: Any, path: Path) -> Path:
-    fig.tight_layout()
+    # tight_layout leaves the suptitle out: keep half an inch for it above the panels
+    top = 1.0 - 0.45 / fig.get_figheight() if fig.get_suptitle() else 1.0
+    fig.tight_layout(rect=(0.0, 0.0, 1.0, top))
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
