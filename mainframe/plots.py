@@ -229,8 +229,13 @@ def corridor(scenario: Scenario, ego: str, samples: dict[str, list[Sample]], epo
         zp = zone.paths.get(ego)
         if zp is None:
             continue
-        ax.axhspan(zp.entry_s, zp.entry_s + zp.length, color="0.93", zorder=0)
-        ax.text(1.0, zp.entry_s + zp.length / 2, f" {zid}", transform=ax.get_yaxis_transform(),
+        end = zp.entry_s + zp.length
+        spans = [(zp.entry_s, end)] if not path.closed or end <= path.length else [
+            (zp.entry_s, path.length), (0.0, end - path.length)]  # a zone over a loop's start
+        for a, b in spans:
+            ax.axhspan(a, b, color="0.93", zorder=0)
+        a, b = max(spans, key=lambda ab: ab[1] - ab[0])
+        ax.text(1.0, (a + b) / 2, f" {zid}", transform=ax.get_yaxis_transform(),
                 fontsize=8, va="center")
     egos = [v.id for v in scenario.spec.vehicles if v.path == ego]
     for i, vid in enumerate(egos):
@@ -255,7 +260,7 @@ def corridor(scenario: Scenario, ego: str, samples: dict[str, list[Sample]], epo
         for c in zone.conflicts_of(ego):
             if c.kind == "diverge":
                 continue
-            at = zp.entry_s + c.s_i
+            at = path.wrap(zp.entry_s + c.s_i)
             for v in others:
                 if v.path != c.path_j:
                     continue
