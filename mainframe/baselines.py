@@ -22,12 +22,13 @@ from dataclasses import dataclass, field, replace
 
 from mainframe.idm import TESTBED, IdmParams, acceleration
 from mainframe.roadmap import RoadMap
-from mainframe.zone import Zone, ZonePath
+from mainframe.zone import Conflict, Zone, ZonePath
 
 NEAR_PRIORITY = 0.4  # [m] a priority car this close to its merging zone blocks a yield (10 m)
 STOPPED = 0.01  # [m/s] a complete stop
 AT_LINE = 0.05  # [m] a car stopped this close before its line has stopped at it
 PAST_LINE = 0.02  # [m] a car whose front is this far beyond its line has passed it
+OVERRUN = 0.1  # [m] a yielder not let go stays held this far past its line (a late stop)
 
 
 @dataclass(frozen=True, slots=True)
@@ -73,11 +74,6 @@ def _check(zone: Zone, cars: Sequence[ZoneCar]) -> None:
             raise ValueError(f"car {c.id} is on path {c.path}, which is not in zone {zone.id}")
 
 
-def _held(car: ZoneCar, zp: ZonePath) -> bool:
-    """A car at or before its own line on a signed path: waiting there, not crossing."""
-    return zp.sign != "none" and zp.stop_line is not None and car.s <= zp.stop_line + PAST_LINE
-
-
 class YieldSign:
     """Yield lines on the zone's `yield` paths; priority paths just drive.
 
@@ -90,6 +86,15 @@ class YieldSign:
                  near: float = NEAR_PRIORITY) -> None:
         self.zone, self.idm, self.near = zone, idm, near
         self.rivals = {p: {c.path_j for c in zone.conflicts_of(p)} for p in zone.paths}
+        self.let_go: set[str] = set()  # yielders this controller let past their line
+        # pairs of paths in one lane into the zone: their first meeting is where they part
+        self.one_lane: dict[tuple[str, str], tuple[float, float]] = {}
+        for p in zone.paths:
+            first: dict[str, Conflict] = {}
+            for c in sorted(zone.conflicts_of(p), key=lambda c: c.s_i):
+                first.setdefault(c.path_j, c)
+            self.one_lane.update({(p, q): (c.s_i, c.s_j) for q, c in first.items()
+                                  if c.kind == "diverge"})
 
     def may_go(self, car: ZoneCar, cars: Sequence[ZoneCar]) -> bool:
         """The merging zone is empty, no priority car is about to enter it, and no rival
@@ -98,29 +103,52 @@ class YieldSign:
         mine = self.zone.paths[car.path]
         turn = (mine.stop_line or 0.0) - car.s, car.id
         for other in cars:
-            if other.id == car.id or other.path not in self.rivals[car.path]:
+            if other.id == car.id or other.path not in self.rivals[car.path] \
+                    or self._queued_behind(car, other):
                 continue
             zp = self.zone.paths[other.path]
-            if in_merging_zone(other, zp) and not _held(other, zp):
+            held = self._waiting(other, zp)
+            if in_merging_zone(other, zp) and not held:
                 return False
             if zp.priority and zp.merging_zone[0] - self.near <= other.s <= zp.merging_zone[0]:
                 return False
-            if zp.sign == "yield" and zp.stop_line is not None and _held(other, zp) \
-                    and other.s >= zp.stop_line - self.near \
+            if held and zp.sign == "yield" and other.s >= (zp.stop_line or 0.0) - self.near \
                     and (zp.stop_line - other.s, other.id) < turn:
                 return False
         return True
 
+    def _queued_behind(self, car: ZoneCar, other: ZoneCar) -> bool:
+        """`other` is behind `car` in the lane they share into the zone: it waits for `car`
+        and must not hold it up (the beltway's passing route yields at the passing zone's
+        entry, in one lane with the belt's cars queued behind it: it stood for good)."""
+        part = self.one_lane.get((car.path, other.path))
+        return part is not None and car.s <= part[0] and part[1] - other.s > part[0] - car.s
+
+    def _waiting(self, car: ZoneCar, zp: ZonePath) -> bool:
+        """`car` is held at its yield line: before it, or a little past it (a late stop:
+        the 50-car baseline city's dropped lane stopped 4 mm past PAST_LINE and, taken for
+        gone, drove into a car of the lane it was yielding to) unless it was let go."""
+        if zp.sign != "yield" or zp.stop_line is None:
+            return False
+        past = car.s - zp.stop_line
+        return past <= PAST_LINE or (past <= OVERRUN and car.id not in self.let_go)
+
     def step(self, cars: Sequence[ZoneCar]) -> dict[str, float]:
         _check(self.zone, cars)
+        # a car out of the controller's sight, or before its line again (a lap), is done
+        self.let_go &= {c.id for c in cars
+                        if c.s > (self.zone.paths[c.path].stop_line or 0.0) - self.near}
         out: dict[str, float] = {}
         for car in cars:
             zp = self.zone.paths[car.path]
-            if zp.sign == "yield" and zp.stop_line is not None and _held(car, zp) \
-                    and not self.may_go(car, cars):
-                out[car.id] = _hold(car, zp, zp.stop_line, self.idm)
-            else:
+            if not self._waiting(car, zp):
                 out[car.id] = _follow(car, zp, self.idm)
+            elif self.may_go(car, cars):
+                self.let_go.add(car.id)
+                out[car.id] = _follow(car, zp, self.idm)
+            else:  # held again: what it was let go for no longer holds
+                self.let_go.discard(car.id)
+                out[car.id] = _hold(car, zp, zp.stop_line or 0.0, self.idm)
         return out
 
 

@@ -115,6 +115,35 @@ def test_two_yield_lines_whose_paths_cross_let_one_car_go_at_a_time() -> None:
     assert len(history) < 3000  # both got through
 
 
+def test_a_yield_line_does_not_wait_for_the_cars_queued_behind_it() -> None:
+    """The beltway's passing zone: the three routes enter in one lane, the passing one
+    yields. A belt car queued behind the yielder is inside its (priority) merging zone, but
+    it waits for the yielder: it must not hold it (the 50-car baseline stood for good)."""
+    zone = load_map("city").zones["passing"]
+    ctrl = YieldSign(zone)
+    line = zone.paths["belt_passing"].stop_line or 0.0
+    me = _car("41", "belt_passing", line - 0.08, 0.0)
+    queued = _car("32", "belt", line - 0.25, 0.0)
+    second = _car("33", "belt_inner", line - 0.4, 0.0)
+    assert ctrl.may_go(me, [me, queued, second])
+    assert not ctrl.may_go(me, [me, replace(queued, s=line + 0.5, v=0.4)])  # ahead, in the way
+    # the lane drop: the dropped lane yields to the passing route's car beside it, which
+    # is in another lane until they merge (the 50-car baseline collided when it did not)
+    drop = load_map("city").zones["lane_drop"]
+    ctrl = YieldSign(drop)
+    line = drop.paths["belt_inner"].stop_line or 0.0
+    me, rival = _car("50", "belt_inner", line, 0.0), _car("41", "belt_passing", -0.1, 0.38)
+    assert not ctrl.may_go(me, [me, rival])
+    # let go with the rival still far, then held as it came near: it stopped late, 34 mm
+    # past its line (the 50-car baseline) — still held, not gone
+    assert ctrl.step([me, replace(rival, s=-0.6)])["50"] > 0.0
+    assert ctrl.step([replace(me, s=line + 0.01, v=0.24), rival])["50"] < -1.0
+    late = replace(me, s=line + 0.034, v=0.03)
+    assert ctrl.step([late, rival])["50"] < -1.0
+    clear = ctrl.step([replace(late, v=0.0)])  # the rival gone by: let go, and it drives on
+    assert clear["50"] > 0.0 and ctrl.step([replace(late, s=line + 0.05, v=0.1)])["50"] > 0.0
+
+
 def test_yield_car_waits_for_priority_cars_then_goes(merge_zone: Zone) -> None:
     main, ramp = merge_zone.paths["main"], merge_zone.paths["ramp"]
     line = ramp.stop_line or 0.0
