@@ -22,6 +22,7 @@ TURN = 0.3  # left turns at the ring road's junctions
 # other 0.2 m apart (at 0.3 m they met head-on, 6 mm apart, crossing twice)
 X_TURN = 0.55
 CORNER = 0.6  # the ring road's corners
+DROP_ENTRY = 1.3  # the lane drop's zone entry on the dropped lane, before its meeting
 RHO = 0.3  # roundabout entry / exit arcs
 XS = (-2.4, -0.8, 0.8, 2.4)  # streets x
 YS = (-1.6, 0.0, 1.6)
@@ -263,7 +264,11 @@ def zones(lines: list[Turtle], out: TextIO) -> None:
         exit_after = 1.0 if kind == "lane_change" else 0.3
         for pid, sign in paths.items():
             rule = "priority: true" if sign == "priority" else f"sign: {sign}"
-            print(f"      {pid}: {{entry_before_conflict: 0.6, exit_after_conflict: "
+            # the dropped lane's connector starts 1.2 m before it meets the outer lane: its
+            # yield line comes before that (at 0.6 m the line sat halfway along it, a car
+            # stopped there already reached into the lane it yields to)
+            before = DROP_ENTRY if kind == "lane_drop" and sign == "yield" else 0.6
+            print(f"      {pid}: {{entry_before_conflict: {before}, exit_after_conflict: "
                   f"{exit_after}, {rule}}}", file=out)
     print("  school:", file=out)
     print("    kind: speed_reduction", file=out)

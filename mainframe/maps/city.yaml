@@ -244,7 +244,7 @@ zones:
     paths:
       belt: {entry_before_conflict: 0.6, exit_after_conflict: 0.3, priority: true}
       belt_passing: {entry_before_conflict: 0.6, exit_after_conflict: 0.3, priority: true}
-      belt_inner: {entry_before_conflict: 0.6, exit_after_conflict: 0.3, sign: yield}
+      belt_inner: {entry_before_conflict: 1.3, exit_after_conflict: 0.3, sign: yield}
   school:
     kind: speed_reduction
     paths:

@@ -28,7 +28,7 @@ variants:
       - {id: "7", path: b12, start_s: 2.961, release_s: 4.00, entry_speed: 0.3, passes: 6, lap_on: true}
       - {id: "8", path: belt, start_s: 15.865, release_s: 4.00, entry_speed: 0.3, passes: 2, lap_on: true}
       - {id: "9", path: belt_passing, start_s: 22.963, release_s: 4.00, entry_speed: 0.3, passes: 2, lap_on: true}
-      - {id: "10", path: belt_inner, start_s: 2.918, release_s: 4.00, entry_speed: 0.3, passes: 2, lap_on: true}
+      - {id: "10", path: belt_inner, start_s: 3.038, release_s: 4.00, entry_speed: 0.3, passes: 2, lap_on: true}
 vehicles:
   - {id: "1", path: o, start_s: 5.441, release_s: 4.00, entry_speed: 0.3, passes: 3, lap_on: true}
   - {id: "2", path: o, start_s: 9.518, release_s: 5.70, entry_speed: 0.3, passes: 3, lap_on: true}
@@ -71,12 +71,12 @@ vehicles:
   - {id: "39", path: belt_passing, start_s: 2.238, release_s: 14.20, entry_speed: 0.3, passes: 2, lap_on: true}
   - {id: "40", path: belt_passing, start_s: 3.478, release_s: 15.90, entry_speed: 0.3, passes: 2, lap_on: true}
   - {id: "41", path: belt_passing, start_s: 4.758, release_s: 17.60, entry_speed: 0.3, passes: 2, lap_on: true}
-  - {id: "42", path: belt_inner, start_s: 14.505, release_s: 4.00, entry_speed: 0.3, passes: 2, lap_on: true}
+  - {id: "42", path: belt_inner, start_s: 14.425, release_s: 4.00, entry_speed: 0.3, passes: 2, lap_on: true}
   - {id: "43", path: belt_inner, start_s: 15.785, release_s: 5.70, entry_speed: 0.3, passes: 2, lap_on: true}
-  - {id: "44", path: belt_inner, start_s: 19.107, release_s: 7.40, entry_speed: 0.3, passes: 2, lap_on: true}
-  - {id: "45", path: belt_inner, start_s: 19.947, release_s: 9.10, entry_speed: 0.3, passes: 2, lap_on: true}
-  - {id: "46", path: belt_inner, start_s: 23.603, release_s: 10.80, entry_speed: 0.3, passes: 2, lap_on: true}
-  - {id: "47", path: belt_inner, start_s: 0.998, release_s: 12.50, entry_speed: 0.3, passes: 2, lap_on: true}
+  - {id: "44", path: belt_inner, start_s: 16.465, release_s: 7.40, entry_speed: 0.3, passes: 2, lap_on: true}
+  - {id: "45", path: belt_inner, start_s: 22.403, release_s: 9.10, entry_speed: 0.3, passes: 2, lap_on: true}
+  - {id: "46", path: belt_inner, start_s: 23.683, release_s: 10.80, entry_speed: 0.3, passes: 2, lap_on: true}
+  - {id: "47", path: belt_inner, start_s: 1.198, release_s: 12.50, entry_speed: 0.3, passes: 2, lap_on: true}
   - {id: "48", path: belt_inner, start_s: 2.558, release_s: 14.20, entry_speed: 0.3, passes: 2, lap_on: true}
-  - {id: "49", path: belt_inner, start_s: 3.798, release_s: 15.90, entry_speed: 0.3, passes: 2, lap_on: true}
-  - {id: "50", path: belt_inner, start_s: 5.118, release_s: 17.60, entry_speed: 0.3, passes: 2, lap_on: true}
+  - {id: "49", path: belt_inner, start_s: 3.838, release_s: 15.90, entry_speed: 0.3, passes: 2, lap_on: true}
+  - {id: "50", path: belt_inner, start_s: 5.158, release_s: 17.60, entry_speed: 0.3, passes: 2, lap_on: true}
