@@ -113,7 +113,7 @@ class YieldSign:
             if zp.priority and zp.merging_zone[0] - self.near <= other.s <= zp.merging_zone[0]:
                 return False
             if held and zp.sign == "yield" and other.s >= (zp.stop_line or 0.0) - self.near \
-                    and (zp.stop_line - other.s, other.id) < turn:
+                    and ((zp.stop_line or 0.0) - other.s, other.id) < turn:
                 return False
         return True
 
@@ -125,9 +125,9 @@ class YieldSign:
         return part is not None and car.s <= part[0] and part[1] - other.s > part[0] - car.s
 
     def _waiting(self, car: ZoneCar, zp: ZonePath) -> bool:
-        """`car` is held at its yield line: before it, or a little past it (a late stop:
-        the 50-car baseline city's dropped lane stopped 4 mm past PAST_LINE and, taken for
-        gone, drove into a car of the lane it was yielding to) unless it was let go."""
+        """`car` is held at its yield line: before it, or a little past it unless it was let
+        go (a late stop: in the 50-car baseline city a yielder let go, then held again, braked
+        34 mm past its line and, taken for gone, drove on into the lane it yielded to)."""
         if zp.sign != "yield" or zp.stop_line is None:
             return False
         past = car.s - zp.stop_line
