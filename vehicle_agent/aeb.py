@@ -21,6 +21,7 @@ from vehicle_agent.car import LAB_CAR
 
 NS = 1_000_000_000
 HALF_DIAGONAL = math.hypot(LAB_CAR.length / 2, LAB_CAR.width / 2)  # [m] centre to a corner
+CENTRE = LAB_CAR.centre_offset()  # [m] rear axle to the footprint's centre
 
 
 @dataclass(frozen=True, slots=True)
@@ -45,6 +46,7 @@ def obstacle_ahead(path: Path, s: float, me: BodyState, bodies: list[BodyState],
     pieces = path.stretch(s, p.look_ahead) if path.closed or (
         0.0 <= s and s + p.look_ahead < path.length) else None
     near: list[tuple[float, BodyState, float]] = []  # (centre distance, body, its s)
+    cx, cy = _centre(me)
     for b in bodies:
         dx, dy = b.x - mx, b.y - my
         if dx * dx + dy * dy > reach2 or b.body == me.body or b.capture_ns < oldest:
@@ -54,7 +56,8 @@ def obstacle_ahead(path: Path, s: float, me: BodyState, bodies: list[BodyState],
         pr = path.project(b.x, b.y, None, hint=s, window=(0.0, p.look_ahead))
         if pr.distance > p.half_width or path.delta(s, pr.s) <= 0.0:
             continue  # out of the lane, or beside or behind the rear axle: not ahead
-        near.append((_centre_distance(me, b), b, pr.s))
+        bx, by = _centre(b)
+        near.append((math.hypot(bx - cx, by - cy), b, pr.s))
     if not near:
         return best, best_v
     mine = corners(mx, my, me.yaw)
@@ -68,11 +71,9 @@ def obstacle_ahead(path: Path, s: float, me: BodyState, bodies: list[BodyState],
     return best, best_v
 
 
-def _centre_distance(a: BodyState, b: BodyState) -> float:
-    """[m] between two bodies' centres (their footprints lie within HALF_DIAGONAL of them)."""
-    c = LAB_CAR.centre_offset()
-    return math.hypot(b.x + c * math.cos(b.yaw) - a.x - c * math.cos(a.yaw),
-                      b.y + c * math.sin(b.yaw) - a.y - c * math.sin(a.yaw))
+def _centre(b: BodyState) -> tuple[float, float]:
+    """A body's footprint centre (its footprint lies within HALF_DIAGONAL of it)."""
+    return b.x + CENTRE * math.cos(b.yaw), b.y + CENTRE * math.sin(b.yaw)
 
 
 def must_brake(v: float, gap: float, v_other: float = 0.0, p: AebParams = AebParams()) -> bool:
