@@ -222,6 +222,12 @@ def vesc_frame(name: str, node: int, **signals: float) -> can.Message:
     )
 
 
+@functools.cache
+def _checksum_field(name: str) -> tuple[_Field, ...]:
+    """Servo frame `name`'s Checksum field alone (its layout has one)."""
+    return tuple(f for f in _layout(name) or () if f.name == "Checksum")
+
+
 def _servo_checksum(data: bytes) -> int:
     return sum(data[:3]) & 0xFF
 
@@ -236,7 +242,7 @@ def servo_frame(name: str, **signals: float) -> can.Message:
     if fields is None:
         data = _encode(m, values)
     else:  # the checksum's bits alone, into the frame encoded with a checksum of 0
-        only = _pack(m, tuple(f for f in fields if f.name == "Checksum"), values)
+        only = _pack(m, _checksum_field(m.name), values)
         data = bytes(a | b for a, b in zip(data, only, strict=True))
     return can.Message(arbitration_id=m.frame_id, is_extended_id=False, data=data)
 
