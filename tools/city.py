@@ -162,7 +162,7 @@ def block(col: int, row: int) -> Turtle:
     xl = x0 if west else x0 - LANE  # left edge, southbound
     t = Turtle(f"b{row}{col}", (x0 + x1) / 2.0, yb, 0.0)
 
-    def r(x: float, y: float) -> float:
+    def r(y: float) -> float:
         return X_TURN if y == YS[1] else TURN  # the middle street's corners are four-ways
     if east and south:
         t.to_x(x1 - CORNER)
@@ -170,32 +170,32 @@ def block(col: int, row: int) -> Turtle:
     elif east:
         t.roundabout(RE, R_IN, 180.0, 90.0)
     else:
-        t.to_x(xr - r(x1, y0))
-        t.left(r(x1, y0))
+        t.to_x(xr - r(y0))
+        t.left(r(y0))
     if east and south:
         t.roundabout(RE, R_IN, 270.0, 180.0)
     elif east:
         t.to_y(y1 - CORNER)
         t.left(CORNER)
     else:
-        t.to_y(yt - r(x1, y1))
-        t.left(r(x1, y1))
+        t.to_y(yt - r(y1))
+        t.left(r(y1))
     if west and not south:
         t.to_x(x0 + CORNER)
         t.left(CORNER)
     elif west:
         t.roundabout(RW, R_IN, 0.0, 270.0)
     else:
-        t.to_x(xl + r(x0, y1))
-        t.left(r(x0, y1))
+        t.to_x(xl + r(y1))
+        t.left(r(y1))
     if west and south:
         t.to_y(y0 + CORNER)
         t.left(CORNER)
     elif west:
         t.roundabout(RW, R_IN, 90.0, 0.0)
     else:
-        t.to_y(yb + r(x0, y0))
-        t.left(r(x0, y0))
+        t.to_y(yb + r(y0))
+        t.left(r(y0))
     t.to_x(t.x0)
     return t
 
