@@ -6,8 +6,15 @@ acceleration per car. Cars drive IDM behind their real leader; a car that must w
 sees a virtual stopped leader at its line, so it stops with its front on the line.
 
 - Yield sign: a car on a `yield` path may pass its line only while the merging zone is empty
-  and no priority car is within NEAR_PRIORITY (along its own path) of its merging-zone entry;
-  re-decided every step until the car is past the line.
+  and no priority car is within NEAR_PRIORITY (along its own path) of its merging-zone entry
+  (the paper's rule), and only if each priority car on a path it merges into or crosses
+  either gets there a time headway after its rear has cleared the point, even driving as
+  fast as it can, or is far enough back to let it in: then that car follows the yielder,
+  which is ahead of it at the point, as a virtual leader until it is (gap acceptance in
+  time: the city's lane drop is 1 m of shallow merge, which a car starting from its line
+  needs 3 s to clear; by distance alone the 50-car baseline collided there, and without
+  letting in, its dropped lane starved behind the saturated belt); re-decided every step
+  until the car is past the line.
 - Four-way stop: one FIFO queue for the whole zone. A car joins when it enters the segment
   leading to its stop line (`queue_joins`); it must stop completely at the line; the head is
   released when it has stopped and the merging zone is empty. A released car counts as
@@ -17,10 +24,13 @@ Pure: no I/O, no clock.
 
 from __future__ import annotations
 
+import bisect
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
+from functools import cache
 
-from mainframe.idm import TESTBED, IdmParams, acceleration
+from mainframe.idm import TESTBED, IdmParams, acceleration, desired_gap
 from mainframe.roadmap import RoadMap
 from mainframe.zone import Conflict, Zone, ZonePath
 
@@ -68,6 +78,49 @@ def _hold(car: ZoneCar, zp: ZonePath, line: float, idm: IdmParams) -> float:
     return min(_follow(car, zp, idm), acceleration(car.v, line + idm.s0 - car.s, 0.0, idm))
 
 
+@cache
+def _free_run(idm: IdmParams, v0: float, dt: float = 0.01, horizon: float = 60.0
+              ) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """IDM on a free road from standstill up to `v0`: (speeds, distances) every `dt` — the
+    table a yielder's time to clear a point is read from."""
+    p = replace(idm, v0=v0)
+    v = x = 0.0
+    vs, xs = [0.0], [0.0]
+    for _ in range(int(horizon / dt)):
+        v += acceleration(v, p=p) * dt
+        x += v * dt
+        vs.append(v)
+        xs.append(x)
+    return tuple(vs), tuple(xs)
+
+
+def time_to_clear(d: float, v: float, idm: IdmParams, v0: float, dt: float = 0.01) -> float:
+    """Time [s] for a car at speed `v` to drive `d` on a free road, accelerating as IDM does
+    (smoothly, up to `v0`): a yielder's own pace, not its fastest."""
+    if d <= 0.0:
+        return 0.0
+    v0 = min(v0, idm.v0)
+    if v >= v0 * 0.999:
+        return d / max(v, 1e-9)
+    vs, xs = _free_run(idm, v0, dt)
+    k = bisect.bisect_left(vs, v)
+    k_end = bisect.bisect_left(xs, xs[k] + d)
+    if k_end >= len(xs):
+        return (len(xs) - k) * dt + (xs[k] + d - xs[-1]) / max(vs[-1], 1e-9)
+    return (k_end - k) * dt
+
+
+def fastest_arrival(d: float, v: float, a: float, vmax: float) -> float:
+    """Least time [s] to drive `d` from speed `v`: full acceleration `a` up to `vmax`."""
+    if d <= 0.0:
+        return 0.0
+    v = min(max(v, 0.0), vmax)
+    d_acc = (vmax * vmax - v * v) / (2.0 * a)
+    if d <= d_acc:
+        return (math.sqrt(v * v + 2.0 * a * d) - v) / a
+    return (vmax - v) / a + (d - d_acc) / vmax
+
+
 def _check(zone: Zone, cars: Sequence[ZoneCar]) -> None:
     for c in cars:
         if c.path not in zone.paths:
@@ -87,6 +140,14 @@ class YieldSign:
         self.zone, self.idm, self.near = zone, idm, near
         self.rivals = {p: {c.path_j for c in zone.conflicts_of(p)} for p in zone.paths}
         self.let_go: set[str] = set()  # yielders this controller let past their line
+        # where each yield path meets each priority path it merges into or crosses
+        self.meets: dict[tuple[str, str], list[tuple[float, float]]] = {}
+        for p, zp in zone.paths.items():
+            if zp.sign != "yield":
+                continue
+            for c in zone.conflicts_of(p):
+                if c.kind != "diverge" and zone.paths[c.path_j].priority:
+                    self.meets.setdefault((p, c.path_j), []).append((c.s_i, c.s_j))
         # pairs of paths in one lane into the zone: their first meeting is where they part
         self.one_lane: dict[tuple[str, str], tuple[float, float]] = {}
         for p in zone.paths:
@@ -112,10 +173,50 @@ class YieldSign:
                 return False
             if zp.priority and zp.merging_zone[0] - self.near <= other.s <= zp.merging_zone[0]:
                 return False
+            if not self._clears(car, other, self.meets.get((car.path, other.path), ())):
+                return False
             if held and zp.sign == "yield" and other.s >= (zp.stop_line or 0.0) - self.near \
                     and ((zp.stop_line or 0.0) - other.s, other.id) < turn:
                 return False
         return True
+
+    def _clears(self, car: ZoneCar, other: ZoneCar, meets: Sequence[tuple[float, float]]
+                ) -> bool:
+        """`car`, setting off now at its own pace, has its rear past each point where it
+        meets `other`'s path a time headway before `other` could be there at the earliest."""
+        idm = self.idm
+        mine = self.zone.paths[car.path]
+        for s_me, s_them in meets:
+            if other.s - other.length > s_them:
+                continue  # gone by
+            d = s_me + car.length - car.s
+            top = min(car.v0, min((lim for _, _, lim in mine.speed_limits), default=idm.v0))
+            t_me = time_to_clear(d, car.v, idm, top)
+            if car.gap < d + idm.s0:  # its leader must move up first
+                t_me = max(t_me, (d + idm.s0 - car.gap) / max(car.v_lead, 1e-3))
+            top = max(other.v, min(other.v0, idm.v0))
+            if fastest_arrival(s_them - other.s, other.v, idm.a, top) >= t_me + idm.time_headway:
+                continue  # it gets there after, whatever it does
+            behind = (s_them - other.s) - (s_me - car.s) - car.length
+            if behind < desired_gap(other.v, other.v, idm):
+                return False  # too near to let it in without braking hard
+        return True
+
+    def _let_in(self, cars: Sequence[ZoneCar], out: dict[str, float]) -> None:
+        """Priority cars behind a yielder that was let go follow it to the point where they
+        meet (a virtual leader that far ahead of them), until it is in their lane."""
+        for y in cars:
+            if y.id not in self.let_go:
+                continue
+            for o in cars:
+                for s_me, s_them in self.meets.get((y.path, o.path), ()):
+                    ahead_y, ahead_o = s_me - y.s, s_them - o.s
+                    if ahead_o <= 0.0 or ahead_y + y.length <= 0.0 or ahead_o <= ahead_y:
+                        continue  # at or past the point, the yielder in its lane, or behind
+                    gap = ahead_o - ahead_y - y.length
+                    zp = self.zone.paths[o.path]
+                    out[o.id] = min(out[o.id], acceleration(
+                        o.v, gap, y.v, limited(self.idm, zp, o.s, o.v0)))
 
     def _queued_behind(self, car: ZoneCar, other: ZoneCar) -> bool:
         """`other` is behind `car` in the lane they share into the zone: it waits for `car`
@@ -149,6 +250,7 @@ class YieldSign:
             else:  # held again: what it was let go for no longer holds
                 self.let_go.discard(car.id)
                 out[car.id] = _hold(car, zp, zp.stop_line or 0.0, self.idm)
+        self._let_in(cars, out)
         return out
 
 

@@ -29,16 +29,22 @@ def _with_gaps(cars: list[ZoneCar], shared_from: dict[str, float]) -> list[ZoneC
     """Each car's gap to the nearest car ahead in its lane.
 
     Cars on one path share a lane; cars on different paths share it once both are past
-    `shared_from[path]` (a merge at the same zone-local s on both paths, as on the maps here).
+    `shared_from[path]`, the zone-local s where that path joins the shared lane (positions
+    on it are compared from there).
     """
+    def along(c: ZoneCar) -> float:
+        return c.s - shared_from.get(c.path, 0.0)
+
     out = []
     for c in cars:
-        ahead = [o for o in cars if o.id != c.id and o.s > c.s and (
-            o.path == c.path or (o.s >= shared_from.get(o.path, math.inf)
-                                 and c.s >= shared_from.get(c.path, math.inf) - 0.5))]
-        lead = min(ahead, key=lambda o: o.s, default=None)
+        ahead = [o for o in cars if o.id != c.id and (
+            (o.path == c.path and o.s > c.s)
+            or (o.path != c.path and along(o) > along(c)
+                and o.s >= shared_from.get(o.path, math.inf)
+                and c.s >= shared_from.get(c.path, math.inf) - 0.5))]
+        lead = min(ahead, key=along, default=None)
         out.append(replace(c, gap=math.inf, v_lead=0.0) if lead is None else
-                   replace(c, gap=lead.s - lead.length - c.s, v_lead=lead.v))
+                   replace(c, gap=along(lead) - lead.length - along(c), v_lead=lead.v))
     return out
 
 
@@ -83,7 +89,7 @@ def test_may_go_only_when_clear(merge_zone: Zone) -> None:
     mz0 = main.merging_zone[0]
     assert ctrl.may_go(waiting, [waiting])
     assert not ctrl.may_go(waiting, [waiting, _car("m", "main", mz0 - 0.3, 0.5)])  # near
-    assert ctrl.may_go(waiting, [waiting, _car("m", "main", mz0 - 0.5, 0.5)])  # far enough
+    assert ctrl.may_go(waiting, [waiting, _car("m", "main", mz0 - 3.0, 0.5)])  # far enough
     assert not ctrl.may_go(waiting, [waiting, _car("m", "main", mz0 + 0.2, 0.5)])  # inside
     past = main.merging_zone[1] + LENGTH + 0.01
     assert ctrl.may_go(waiting, [waiting, _car("m", "main", past, 0.5)])  # gone by
@@ -136,12 +142,53 @@ def test_a_yield_line_does_not_wait_for_the_cars_queued_behind_it() -> None:
     assert not ctrl.may_go(me, [me, rival])
     # let go with the rival still far, then held as it came near: it stopped late, 34 mm
     # past its line (the 50-car baseline) — still held, not gone
-    assert ctrl.step([me, replace(rival, s=-0.6)])["50"] > 0.0
+    assert ctrl.step([me, replace(rival, s=-2.5)])["50"] > 0.0
     assert ctrl.step([replace(me, s=line + 0.01, v=0.24), rival])["50"] < -1.0
     late = replace(me, s=line + 0.034, v=0.03)
     assert ctrl.step([late, rival])["50"] < -1.0
     clear = ctrl.step([replace(late, v=0.0)])  # the rival gone by: let go, and it drives on
     assert clear["50"] > 0.0 and ctrl.step([replace(late, s=line + 0.05, v=0.1)])["50"] > 0.0
+
+
+def test_a_yield_line_accepts_gaps_in_time_not_distance() -> None:
+    """The city's lane drop: 1 m of shallow merge, which a car setting off from its line needs
+    3 s to clear. A priority car 0.5 m short of its merging zone is beyond the paper's 0.4 m,
+    but reaches the merge point before the yielder is through (the 50-car baseline city
+    collided there): held; one 3 m away lets it go, and one just far enough back lets it in."""
+    drop = load_map("city").zones["lane_drop"]
+    ctrl = YieldSign(drop)
+    line = drop.paths["belt_inner"].stop_line or 0.0
+    me = _car("y", "belt_inner", line, 0.0)
+    assert not ctrl.may_go(me, [me, _car("p", "belt", -0.5, 0.5)])
+    assert ctrl.may_go(me, [me, _car("p", "belt", -3.0, 0.5)])
+    assert ctrl.may_go(me, [me, _car("p", "belt", 0.76 + LENGTH, 0.5)])  # gone by
+    join = {"belt": 0.6, "belt_inner": 1.3}
+
+    def stream(spacing: float) -> tuple[float, float]:
+        """Four priority cars `spacing` apart: when the yielder went, the slowest priority
+        speed; asserting they never touch or drive side by side past the merge."""
+        cars = [_car("y", "belt_inner", line - 0.3, 0.3)] + [
+            _car(f"p{k}", "belt", -0.2 - spacing * k, 0.45) for k in range(4)]
+        history = _run(drop, YieldSign(drop), cars, 60.0, shared_from=join)
+        assert len(history) < int(60.0 / DT)  # everyone left
+        for cars_now in history:
+            y = next((c for c in cars_now if c.id == "y"), None)
+            if y is None or y.s < join["belt_inner"] - 0.5:
+                continue
+            for p in (c for c in cars_now if c.path == "belt"):
+                gap = abs((p.s - join["belt"]) - (y.s - join["belt_inner"]))
+                assert gap > LENGTH, (spacing, p.id, p.s, y.s)
+        went = next(k * DT for k, cars_now in enumerate(history) for c in cars_now
+                    if c.id == "y" and c.s > line + PAST_LINE)
+        return went, min(c.v for cars_now in history for c in cars_now if c.path == "belt")
+
+    # 1.6 m apart (gaps the distance rule accepts): it waits for the end of the stream, and
+    # no priority car ever brakes for it
+    went, slowest = stream(1.6)
+    assert went > 3 * 1.6 / 0.45 and slowest >= 0.45 - 1e-9
+    # 2.2 m apart: the first car behind the gap lets it in, braking gently
+    went, slowest = stream(2.2)
+    assert went < 1.0 * 2.2 / 0.45 + 1.0 and 0.3 < slowest < 0.45
 
 
 def test_yield_car_waits_for_priority_cars_then_goes(merge_zone: Zone) -> None:
