@@ -39,7 +39,7 @@ from minicity.arguments import Integer, in_file, out_dir
 from minicity.errors import InputError, MinicityError
 from minicity.faults import rule_under
 from minicity.link import Link
-from minicity.mcaplog import McapLog
+from minicity.mcapwriter import McapWriter
 from minicity.shell import setup_logging
 from minicity.supervisor import Child, ProcessGroup
 from schemas.admin import FaultRuleSet
@@ -215,7 +215,7 @@ def run_sim(scenario: Scenario, seeds: list[int], out: Path, mcap: Path, variant
     sims = []
     logs = out / "logs"
     logs.mkdir(parents=True, exist_ok=True)
-    with McapLog(mcap, Keys(prefix), metadata={"mode": "sim"}) as log_file:
+    with McapWriter(mcap, Keys(prefix), metadata={"mode": "sim"}) as log_file:
         for k, seed in enumerate(seeds):
             epoch = EPOCH_NS + k * 3600 * NS  # runs an hour apart on the virtual clock
             t = time.perf_counter()

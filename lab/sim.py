@@ -33,7 +33,7 @@ from minicity.host import Host
 from minicity.inprocess import Network
 from minicity.inprocess_can import CanChannels
 from minicity.inprocess_udp import Datagrams
-from minicity.mcaplog import McapLog
+from minicity.mcapwriter import McapWriter
 from minicity.recorder import Recorder
 from schemas.admin import FaultRuleSet
 from schemas.keys import FAULT_RULES, MAINFRAME_STATUS, RUN_CONTROL
@@ -78,7 +78,7 @@ class SimRun:
     """One run: its network and clock, its processes, the recorder into `log`, the runner's
     commands; `run()` returns its window on the virtual clock."""
 
-    def __init__(self, scenario: Scenario, seed: int, run: int, epoch_ns: int, log_file: McapLog,
+    def __init__(self, scenario: Scenario, seed: int, run: int, epoch_ns: int, log_file: McapWriter,
                  procs: list[SimProc], prefix: str) -> None:
         self.scenario = scenario
         self.seed = seed
@@ -182,7 +182,7 @@ class SimRun:
         self.start(name)
 
 
-def simulate(scenario: Scenario, seed: int, run: int, epoch_ns: int, log_file: McapLog,
+def simulate(scenario: Scenario, seed: int, run: int, epoch_ns: int, log_file: McapWriter,
              procs: list[SimProc], prefix: str) -> SimRun:
     """One run of `scenario` in sim, done (its `window` on the virtual clock)."""
     refuse(scenario, procs)

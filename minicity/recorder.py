@@ -32,6 +32,7 @@ from minicity.arguments import Real, out_file
 from minicity.config import add_link_args, link_config
 from minicity.link import Link, RawSubscription
 from minicity.mcaplog import McapLog
+from minicity.mcapwriter import McapWriter
 from minicity.shell import setup_logging, stop_event
 from schemas.admin import LivelinessChange
 from schemas.keys import ALIVE, Keys
@@ -43,7 +44,7 @@ class Recorder:
     """Records a link to one MCAP file; a context manager (closing twice is safe)."""
 
     def __init__(self, link: Link, path: str | Path, flush_s: float = 0.5,
-                 chunk_size: int = 1 << 20, into: McapLog | None = None,
+                 chunk_size: int = 1 << 20, into: McapLog | McapWriter | None = None,
                  split_bytes: int | None = None, split_s: float | None = None,
                  on_failure: Callable[[OSError], None] | None = None) -> None:
         """`into`: write into this open log instead of a file of its own (a sim experiment's
@@ -62,7 +63,8 @@ class Recorder:
         self._on_failure = on_failure
         self._messages_before = 0  # in the parts closed by a split
         self._own_log = into is None
-        self._log = McapLog(self.path, link.keys, chunk_size) if into is None else into
+        self._log: McapLog | McapWriter = McapLog(self.path, link.keys, chunk_size) \
+            if into is None else into
         self._part_since = time.monotonic()
         self._queue: queue.SimpleQueue[tuple[LivelinessChange, int]] = queue.SimpleQueue()
         self._closed = False

@@ -6,7 +6,8 @@ process on the virtual clock, for `--seconds` of simulated time; or with `--scen
 Keys (contract):
 - `sim_s`: simulated seconds (the processes' start to the run's end); `wall_s`: what they
   took; `realtime_factor` = sim_s / wall_s;
-- `cpu_s_per_car_s`: this process's CPU seconds per car per simulated second;
+- `cpu_s_per_car_s`: CPU seconds per car per simulated second, this process's and its MCAP
+  writer's (which runs beside it, on another core);
 - `collisions`: from the run's log, as results.json counts them;
 - `deadline_hit`: the agents' control periods on time (virtual time), over every car;
 - `cars`, `drones`, `humans`: what ran;
@@ -18,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import tempfile
 import time
 from pathlib import Path
@@ -62,6 +64,12 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cpu() -> float:
+    """[s] CPU of this process and of its finished children (the run's MCAP writer)."""
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return time.process_time() + kids.ru_utime + kids.ru_stime
+
+
 def measure(cars: int, drones: int, humans: int, seconds: float,
             keep: str | None = None, scenario: Scenario | None = None,
             variant: str | None = None) -> dict[str, Any]:
@@ -78,9 +86,9 @@ def measure(cars: int, drones: int, humans: int, seconds: float,
         if scenario is None:
             scenario = load_scenario(str(city(cars, drones, seconds, out, humans=humans)))
         mcap = out / "run.mcap"
-        wall, cpu = time.perf_counter(), time.process_time()
+        wall, cpu = time.perf_counter(), _cpu()
         (sim,) = run_sim(scenario, [1], out, mcap, variant, f"sim{os.getpid()}")
-        wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+        wall, cpu = time.perf_counter() - wall, _cpu() - cpu
         a, b = sim.window
         res = compute(scenario, read_log(mcap, f"sim{os.getpid()}", a, b), "sim", 1)
     shells = [shell for started in sim.started.values() if isinstance(started, list)
