@@ -137,15 +137,23 @@ class SpeedEstimator:
         self._pts.clear()
 
     def speed(self) -> float:
-        n = len(self._pts)
+        pts = self._pts
+        n = len(pts)
         if n < 3:
             return 0.0
-        mt = sum(t for t, _ in self._pts) / n
-        ms = sum(s for _, s in self._pts) / n
-        var = sum((t - mt) ** 2 for t, _ in self._pts)
-        if var <= 0.0:
+        t0, s0 = pts[-1]  # both from the latest: Unix seconds squared would lose the digits,
+        st = ss = stt = sts = 0.0  # and a car standing still reads exactly 0
+        for t, s in pts:  # one pass: the mainframe asks 50 times a second for every car
+            t -= t0
+            s -= s0
+            st += t
+            ss += s
+            stt += t * t
+            sts += t * s
+        var = stt - st * st / n
+        if var <= 1e-18:
             return 0.0
-        return sum((t - mt) * (s - ms) for t, s in self._pts) / var
+        return (sts - st * ss / n) / var
 
 
 @dataclass(slots=True)

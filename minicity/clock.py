@@ -265,7 +265,8 @@ class VirtualClock(Clock):
 
     def run_until(self, end_ns: int, stop: Callable[[], bool] | None = None) -> None:
         """Make every call due up to `end_ns` (also those they schedule on the way), then stand
-        at `end_ns`; with `stop`, end early, after the first call that makes it true.
+        at `end_ns`; with `stop`, end early, at the first instant after whose calls it is true
+        (asked before the clock moves on, not after every call: it was 2 % of a city run).
 
         The calls due at one time run in the order they were made: those made earlier (in the
         heap) first, then those made at that time (`_soon`, a queue: most calls of a run are
@@ -279,6 +280,9 @@ class VirtualClock(Clock):
             elif soon:
                 timer = popleft()
             elif heap and heap[0][0] <= end_ns:
+                if stop is not None and stop():
+                    self.calls += calls
+                    return
                 when, _, timer = pop(heap)
                 self._now = when
             else:
@@ -296,11 +300,9 @@ class VirtualClock(Clock):
             calls += 1
             if timer.period_ns and not timer.cancelled:
                 self._push(timer, timer.next_after(self._now))
-            if stop is not None and stop():
-                self.calls += calls
-                return
         self.calls += calls
-        self._now = max(self._now, end_ns)
+        if stop is None or not stop():
+            self._now = max(self._now, end_ns)
 
 
 class NodeClock(Clock):
