@@ -85,7 +85,8 @@ class Network:
     def __init__(self, clock: VirtualClock) -> None:
         self.clock = clock
         self._entries: dict[str, list[_Entry]] = {k: [] for k in
-                                                  ("sub", "query", "token", "watch", "clock")}
+                                                  ("sub", "tap", "query", "token", "watch",
+                                                   "clock")}
         self._matches: dict[tuple[str, str], list[_Entry]] = {}
         self._nodes: dict[str, Node] = {}
         self._pauses: dict[str, int] = {}  # how often each node was paused
@@ -137,23 +138,24 @@ class Network:
     # --- declarations ----------------------------------------------------------------
     def _add(self, entry: _Entry) -> _Entry:
         self._entries[entry.kind].append(entry)
-        if entry.kind == "sub":
+        if entry.kind in ("sub", "tap"):
             self._matches.clear()
         return entry
 
     def _remove(self, entry: _Entry) -> None:
         self._entries[entry.kind].remove(entry)
-        if entry.kind == "sub":
+        if entry.kind in ("sub", "tap"):
             self._matches.clear()
         elif entry.kind == "token" and entry.present:
             self._token_changed(entry.expr, False)
 
     def _matching(self, kind: str, key: str) -> list[_Entry]:
-        found = self._matches.get((kind, key)) if kind == "sub" else None
+        cached = kind in ("sub", "tap")
+        found = self._matches.get((kind, key)) if cached else None
         if found is None:
             ke = zenoh.KeyExpr(key)
             found = [e for e in self._entries[kind] if zenoh.KeyExpr(e.expr).intersects(ke)]
-            if kind == "sub":
+            if cached:
                 self._matches[(kind, key)] = found
         return found
 
@@ -171,6 +173,11 @@ class Network:
                 if not keep:
                     continue
             clock.call_soon(e.node, self._deliver, e, key, payload)
+        for e in self._matching("tap", key):  # observers: now, unless their node waits
+            if e.node.paused:
+                clock.call_soon(e.node, self._deliver, e, key, payload)
+            elif e.open and not e.node.dead:
+                e.fn(key, payload)
 
     def _deliver(self, entry: _Entry, key: str, payload: bytes) -> None:
         if entry.open:
@@ -212,7 +219,9 @@ class _Sender(Sender):
             self._net.put(self._key, payload)
 
     def matched(self) -> bool:
-        return self._open and bool(self._net._matching("sub", self._key))
+        net = self._net
+        return self._open and bool(net._matching("sub", self._key)
+                                   or net._matching("tap", self._key))
 
     def close(self) -> None:
         self._open = False
@@ -257,6 +266,12 @@ class InProcessTransport(Transport):
 
     def subscribe(self, expr: str, callback: OnSample, *, inline: bool = True) -> Declared:
         return self._entry("sub", expr, callback)
+
+    def observe(self, expr: str, callback: OnSample) -> Declared:
+        """Called back inside the publisher's put, at the same virtual time (a recorder's
+        own delivery on the clock was 3 % of the 50-car city); its node's ingress limits do
+        not apply."""
+        return self._entry("tap", expr, callback)
 
     def downsample(self, rates: dict[str, float]) -> None:
         if rates:

@@ -75,7 +75,7 @@ class Recorder:
             self._thread = threading.Thread(target=self._run, name="mcap-writer", daemon=True)
         else:  # one thread already (sim): each sample written as it is delivered
             self._raw = None
-            self._direct = link.transport.subscribe(link.keys.everything(), self._on_sample)
+            self._direct = link.transport.observe(link.keys.everything(), self._on_sample)
         self._alive = link.watch_alive(self._on_alive)
         if self._thread is not None:
             self._thread.start()

@@ -76,6 +76,11 @@ class Transport(ABC):
         """`inline`: call back in the thread that received the sample, where the backend has
         a choice (Zenoh: its network thread, one hand-off less, but it holds up the link)."""
 
+    def observe(self, expr: str, callback: OnSample) -> Declared:
+        """Every sample on `expr`, for a consumer that never answers (a recorder): a backend
+        may call it back as the sample is put, not as a delivery of its own."""
+        return self.subscribe(expr, callback)
+
     @abstractmethod
     def fifo(self, expr: str, capacity: int) -> Fifo: ...
 

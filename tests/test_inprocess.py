@@ -123,6 +123,31 @@ def test_messages_reach_every_matching_subscriber_after_the_put_returns(run: Run
     assert pub.header().stamp_ns == T0  # the virtual clock stamps headers
 
 
+def test_an_observer_hears_inside_the_put_and_waits_while_its_node_is_paused(run: Run):
+    """The recorder's way in: every sample as it is put, at its virtual time; a paused
+    observer's samples wait like any delivery; a closed one hears nothing; it counts as a
+    match (a publisher that checks for listeners does not go quiet for a recorder)."""
+    a, rec = run.link("a", "1"), run.net.open("recorder")
+    pub = a.publisher(BENCH, stream="s")
+    assert not pub.matched()
+    heard: list[tuple[int, str]] = []
+    tap = rec.observe("t/**", lambda key, payload: heard.append((rec.clock.now_ns(), key)))
+    assert pub.matched()
+    pub.put(BenchSample(pub.header(), "x"))
+    assert heard == [(T0, "t/bench/s")]  # inside the put
+    run.net.pause("recorder")
+    pub.put(BenchSample(pub.header(), "y"))
+    assert len(heard) == 1
+    run.advance(0.01)
+    run.net.resume("recorder")
+    run.advance(0.0)
+    assert len(heard) == 2 and heard[1][0] == T0 + 10 * MS  # on resume
+    tap.close()
+    pub.put(BenchSample(pub.header(), "z"))
+    run.advance(0.0)
+    assert len(heard) == 2
+
+
 def test_a_downsampled_key_is_received_at_its_rate_as_zenoh_keeps_it(run: Run):
     """`config.downsampled` (the mainframe's 60 Hz poses): a sample is kept once a period has
     passed since the last one kept; the node's other keys, and other nodes, get every one."""
