@@ -58,11 +58,15 @@ def _serve(conn: Connection, told: Connection, parents: tuple[Connection, ...], 
                 else:
                     log.write(key, payload, log_ns)
         log.close()
-        told.send_bytes(pickle.dumps(("ok", log.messages)))
+        status: tuple[str, object] = ("ok", log.messages)
     except OSError as exc:
         if log is not None:
             log.abandon()
-        told.send_bytes(pickle.dumps(("error", f"{path}: {exc}")))
+        status = ("error", f"{path}: {exc}")
+    try:
+        told.send_bytes(pickle.dumps(status))
+    except OSError:
+        pass  # the parent is gone: the file is closed all the same
 
 
 class McapWriter:
@@ -135,7 +139,7 @@ class McapWriter:
                       f"{self.path}: the MCAP writer process stopped ({status})")
 
     def flush(self) -> None:
-        """Hand what is pending to the child (it closes its chunks as McapLog does)."""
+        """Hand what is pending to the child now."""
         if self._pending:
             self._hand_over()
 

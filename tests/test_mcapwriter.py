@@ -73,3 +73,15 @@ def test_a_file_that_cannot_be_written_is_an_oserror(tmp_path: Path) -> None:
         _fill(w, 100)
         w.close()
     w.close()  # closing again is safe
+
+
+def test_a_parent_gone_altogether_still_leaves_a_whole_file(tmp_path: Path) -> None:
+    """Both pipes end (a parent killed): the child closes the file and exits cleanly, though
+    nobody hears how it went."""
+    w = McapWriter(tmp_path / "run.mcap", KEYS, batch=50)
+    _fill(w, 500)
+    w._told.close()
+    w._conn.close()
+    w._proc.join(10)
+    assert w._proc.exitcode == 0
+    assert len(_messages(tmp_path / "run.mcap")) == 500
