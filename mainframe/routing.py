@@ -45,13 +45,10 @@ def dead_ends(road: RoadMap) -> list[str]:
     return sorted(sid for sid, after in nxt.items() if not after and sid not in ends)
 
 
-def cost(seg: Segment, objective: Objective, vmax: float) -> float:
-    """A segment's own cost: [m], or [s] at free flow (vmax, or its lower limit); driven at
-    one speed, it costs no energy."""
+def cost(seg: Segment, objective: Literal["length", "time"], vmax: float) -> float:
+    """A segment's own cost: [m], or [s] at free flow (vmax, or its lower limit)."""
     if objective == "length":
         return seg.length
-    if objective == "energy":
-        return 0.0
     return seg.length / free_speed(seg, vmax)
 
 
@@ -109,8 +106,8 @@ def _onto(road: RoadMap, prev: str | None, sid: str, vmax: float, delays: Mappin
     seg = road.segments[sid]
     t, e = seg.length / free_speed(seg, vmax), 0.0
     if prev is not None:
-        t, e = (x + y for x, y in zip((t, e), _change(road.segments[prev], seg, vmax),
-                                      strict=True))
+        dt, e = _change(road.segments[prev], seg, vmax)
+        t += dt
     before = zones_of[prev] if prev is not None else {}
     entered = sorted(z for z in zones_of[sid] if z not in before)
     for zid in entered:
