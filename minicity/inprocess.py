@@ -37,7 +37,8 @@ LEASE_NS = 1 * NS  # a paused node's tokens vanish after this, as with Zenoh's d
 
 
 class _Entry(Declared):
-    """One declaration on the network: a subscription, queryable, token, watcher or clock."""
+    """One declaration on the network: a subscription, observer, queryable, token, watcher
+    or clock."""
 
     __slots__ = ("net", "kind", "expr", "fn", "node", "open", "present")
 
