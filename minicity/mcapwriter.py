@@ -14,7 +14,6 @@ from __future__ import annotations
 import multiprocessing
 import pickle
 import signal
-import threading
 from multiprocessing.connection import Connection
 from pathlib import Path
 
@@ -26,13 +25,11 @@ BATCH = 2048  # messages per hand-over: one pipe write per ~0.2 s of a 50-car ci
 
 
 def _context() -> multiprocessing.context.BaseContext:
-    """Fork where this process has one thread (a sim's: quick, and the child has every module
-    already); from a forkserver where threads might hold a lock across the fork."""
-    if threading.active_count() == 1:
-        return multiprocessing.get_context("fork")
-    ctx = multiprocessing.get_context("forkserver")
-    ctx.set_forkserver_preload([__name__])
-    return ctx
+    """Fork, whatever threads this process has (a test's Zenoh sessions): the child only runs
+    this module's Python on its own pipes and file, and a forkserver or a spawn would leave a
+    helper process (the server, the resource tracker) running for the rest of the parent's
+    life."""
+    return multiprocessing.get_context("fork")
 
 
 def _serve(conn: Connection, told: Connection, parents: tuple[Connection, ...], path: str,

@@ -5,8 +5,10 @@ from __future__ import annotations
 
 import os
 import signal
+import threading
 from pathlib import Path
 
+import psutil
 import pytest
 from mcap.reader import make_reader
 
@@ -85,3 +87,19 @@ def test_a_parent_gone_altogether_still_leaves_a_whole_file(tmp_path: Path) -> N
     w._proc.join(10)
     assert w._proc.exitcode == 0
     assert len(_messages(tmp_path / "run.mcap")) == 500
+
+
+def test_it_leaves_no_process_behind_in_a_process_with_threads(tmp_path: Path) -> None:
+    """A forkserver (or spawn's resource tracker) outlives the writer: with another thread
+    about, the hil tier's leak check failed every test after the first sim run."""
+    done = threading.Event()
+    other = threading.Thread(target=done.wait, daemon=True)
+    other.start()
+    try:
+        with McapWriter(tmp_path / "run.mcap", KEYS, batch=10) as w:
+            _fill(w, 50)
+    finally:
+        done.set()
+        other.join()
+    assert len(_messages(tmp_path / "run.mcap")) == 52
+    assert psutil.Process().children(recursive=True) == []
