@@ -186,12 +186,12 @@ class YieldSign:
         meets `other`'s path a time headway before `other` could be there at the earliest."""
         idm = self.idm
         mine = self.zone.paths[car.path]
+        own_top = min(car.v0, min((lim for _, _, lim in mine.speed_limits), default=idm.v0))
         for s_me, s_them in meets:
             if other.s - other.length > s_them:
                 continue  # gone by
             d = s_me + car.length - car.s
-            top = min(car.v0, min((lim for _, _, lim in mine.speed_limits), default=idm.v0))
-            t_me = time_to_clear(d, car.v, idm, top)
+            t_me = time_to_clear(d, car.v, idm, own_top)
             if car.gap < d + idm.s0:  # its leader must move up first
                 t_me = max(t_me, (d + idm.s0 - car.gap) / max(car.v_lead, 1e-3))
             top = max(other.v, min(other.v0, idm.v0))
