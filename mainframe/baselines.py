@@ -286,7 +286,8 @@ class FourWayStop:
             if zp.sign != "stop" or line is None:
                 continue
             if c.id in st.queue:
-                if c.v <= STOPPED and line - AT_LINE <= c.s <= line + PAST_LINE:
+                # a late stop past the line is a stop: a car held there never crosses it
+                if c.v <= STOPPED and line - AT_LINE <= c.s <= line + OVERRUN:
                     st.stopped.add(c.id)
             elif c.id not in st.released and self.join.get(c.path, 0.0) <= c.s <= line + PAST_LINE:
                 joining.append((line - c.s, c.id))

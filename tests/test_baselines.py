@@ -259,16 +259,21 @@ def test_four_way_stop_serves_fifo_and_every_car_stops() -> None:
 
 
 def test_queued_car_that_overshoots_does_not_block() -> None:
-    """A car held at its line but a little beyond it (real cars overshoot) is not crossing."""
+    """A car held at its line but a little beyond it (real cars overshoot) is not crossing,
+    and its stop counts: in hil a car whose speed loop lags stopped 3.1 cm past its line, and
+    with a stop only counted within 2 cm of it the queue waited on it for the rest of the run
+    (seen in CI, the corridor's baseline)."""
     m = load_map("intersection")
     zone = m.zones["intersection"]
-    ctrl = FourWayStop(zone)
     line = zone.paths["SN"].stop_line or 0.0
-    a, b = _car("a", "SN", line - 0.5, 0.0), _car("b", "EW", line + 0.015, 0.0)
-    ctrl.step([a, b])  # both join; b is nearer its line, so it is first
-    assert ctrl.state.queue == ["b", "a"]
-    ctrl.step([a, b])  # b has stopped (just past its line): released though it sits in the zone
-    assert ctrl.state.order == ["b"]
+    for past in (0.015, 0.031, 0.09):
+        ctrl = FourWayStop(zone)
+        a, b = _car("a", "SN", line - 0.5, 0.0), _car("b", "EW", line + 0.015, 0.3)
+        ctrl.step([a, b])  # both join; b is nearer its line, so it is first
+        assert ctrl.state.queue == ["b", "a"]
+        b = replace(b, s=line + past, v=0.0)
+        ctrl.step([a, b])  # b has stopped past its line: released though it sits in the zone
+        assert ctrl.state.order == ["b"], past
 
 
 def test_queue_joins_at_the_segment_leading_to_the_line() -> None:
