@@ -35,7 +35,7 @@ def exact_slacks(req: PlanRequest, traj: Trajectory) -> list[float]:
     """Exact slack of every safety constraint [m] (≥ 0 where it holds), capped at SLACK_CAP."""
     sf = req.safety
     out = [rear_slack(traj, c.traj, c.length, sf, c.offset, end=_end(c)) for c in req.rear]
-    out += [lateral_slack(traj, c.traj, c.p_i, c.p_j, sf) for c in req.lateral]
+    out += [lateral_slack(traj, c.traj, c.p_i, c.p_j, sf, *c.clears) for c in req.lateral]
     out += [merge_slack(traj, c.traj, c.p_i, c.p_j, req.length, c.length, sf, c.near_i,
                         c.near_j) for c in req.merge]
     return [min(x, SLACK_CAP) for x in out]
@@ -100,7 +100,8 @@ def _sampled_ok(req: PlanRequest, traj: Trajectory) -> bool:
         if not behind(traj, c.traj, c.length, c.offset, -math.inf, _end(c)):
             return False
     for c in req.lateral:
-        t_in, t_jn = when(traj, c.p_i), when(c.traj, c.p_j)
+        clear_i, clear_j = c.clears
+        t_in, t_jn = when(traj, clear_i), when(c.traj, clear_j)
         if not (before(traj, c.p_i, t_jn) or before(c.traj, c.p_j, t_in)):
             return False
     for c in req.merge:

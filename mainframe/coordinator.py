@@ -387,7 +387,10 @@ class Coordinator:
                     if con.s_i <= s0 or other.trajectory.d >= con.s_j:
                         continue  # one of the two passed the point before this plan began
                     names[f"lateral:{len(lateral)}"] = f"lateral:{other.vehicle}@{con.node}"
-                    lateral.append(LateralConstraint(other.trajectory, con.s_i, con.s_j))
+                    j = other.trajectory
+                    lateral.append(LateralConstraint(  # each car is past when its rear is
+                        j, con.s_i, con.s_j, min(con.s_i + query.length, length_s),
+                        min(con.s_j + other.length, _at(j, j.tf))))
             elif con.kind == "merge":
                 for other in others:
                     d = other.trajectory.d

@@ -65,6 +65,8 @@ class LateralIn(msgspec.Struct, forbid_unknown_fields=True):
     traj: TrajIn
     p_i: Real
     p_j: Real
+    clear_i: Real | None = None
+    clear_j: Real | None = None
 
 
 class MergeIn(msgspec.Struct, forbid_unknown_fields=True):
@@ -131,7 +133,7 @@ def to_request(raw: RequestIn) -> PlanRequest:
             rear.append(RearConstraint(_traj(r.traj), r.length, r.offset, r.until))
     for k, x in enumerate(raw.lateral):
         with _at(f"$.lateral[{k}]"):
-            lateral.append(LateralConstraint(_traj(x.traj), x.p_i, x.p_j))
+            lateral.append(LateralConstraint(_traj(x.traj), x.p_i, x.p_j, x.clear_i, x.clear_j))
     for k, m in enumerate(raw.merge):
         with _at(f"$.merge[{k}]"):
             merge.append(MergeConstraint(_traj(m.traj), m.length, m.p_i, m.p_j))

@@ -102,17 +102,37 @@ class RearConstraint:
 
 @dataclass(frozen=True, slots=True)
 class LateralConstraint:
-    """A conflict point with an already planned vehicle j: i passes after (A) or before (B)."""
+    """A conflict point with an already planned vehicle j: i passes after (A) or before (B).
+
+    The paper's point is free once the first car's front reaches it; a car's body stays on
+    it until its rear has passed. `clear_i`/`clear_j` are where each car's front is then (the
+    point plus its length, within the zone): (A)'s window ends when j's front is at clear_j,
+    and (B) needs i's front at clear_i by j's deadline. None: the point (the paper's rule).
+    """
 
     traj: Trajectory
     p_i: float  # [m] conflict point on i's path
     p_j: float  # [m] conflict point on j's path
+    clear_i: float | None = None  # [m] on i's path, ≥ p_i
+    clear_j: float | None = None  # [m] on j's path, ≥ p_j
 
     def __post_init__(self) -> None:
         _check_other(self.traj, 0.0)
         if not self.p_i > 0.0:
             raise ValueError(f"p_i: {self.p_i} m is not positive")
         _reached(self.traj, self.p_j, "p_j")
+        for name, clear, point in (("clear_i", self.clear_i, self.p_i),
+                                   ("clear_j", self.clear_j, self.p_j)):
+            if clear is not None and not clear >= point:
+                raise ValueError(f"{name}: {clear} m is short of the conflict point {point}")
+        if self.clear_j is not None:
+            _reached(self.traj, self.clear_j, "clear_j")
+
+    @property
+    def clears(self) -> tuple[float, float]:
+        """(clear_i, clear_j) with the defaults resolved."""
+        return (self.p_i if self.clear_i is None else self.clear_i,
+                self.p_j if self.clear_j is None else self.clear_j)
 
 
 @dataclass(frozen=True, slots=True)
@@ -202,6 +222,10 @@ class PlanRequest:
                 if con.p_i <= self.s0:
                     raise ValueError(f"{kind}[{k}].p_i: {con.p_i} m is not ahead of the start "
                                      f"s0 = {self.s0} m")
+        for k, lat in enumerate(self.lateral):
+            if lat.clear_i is not None and lat.clear_i > self.S:
+                raise ValueError(f"lateral[{k}].clear_i: {lat.clear_i} m is beyond S = "
+                                 f"{self.S} m")
         for k, lim in enumerate(self.stretches):
             if lim.sb > self.S + 1e-9:
                 raise ValueError(f"stretches[{k}].sb: {lim.sb} m is beyond S = {self.S} m")
@@ -373,32 +397,37 @@ class _Lateral(_Check):
     j reaches it (t_B ≤ t_j^n), which one cubic evaluation tells.
     """
 
-    __slots__ = ("p_i", "q0", "tau_jn", "j", "p_j", "t0", "gamma", "_tau_b")
+    __slots__ = ("p_i", "clear_i", "q0", "tau_jn", "tau_ja", "j", "p_j", "t0", "gamma",
+                 "_tau_b")
 
     def __init__(
-        self, kind: str, index: int, req: PlanRequest, j: Trajectory, p_i: float, p_j: float
+        self, kind: str, index: int, req: PlanRequest, j: Trajectory, p_i: float, p_j: float,
+        clear_i: float | None = None, clear_j: float | None = None,
     ) -> None:
         self.kind, self.index, self.v0, self.dist = kind, index, req.v0, req.S
         self.rho, self.gamma = req.safety.rho, req.safety.gamma
         self.p_i, self.j, self.p_j, self.t0 = p_i, j, p_j, req.t0
+        self.clear_i = p_i if clear_i is None else clear_i
         self.q0 = p_i - self.gamma - self.rho * req.v0
         self.tau_jn = j.time_at(p_j) - req.t0
+        self.tau_ja = self.tau_jn if clear_j is None else j.time_at(clear_j) - req.t0
         self._tau_b = math.nan
 
     def slack_a(self, tau_f: float, a: float, b: float) -> tuple[float, float]:
-        """Case (A): min of p_i^n − p_i − δ_i over [t_i0, t_j^n], and where (+inf if vacuous)."""
-        if self.tau_jn <= 0.0:
+        """Case (A): min of p_i^n − p_i − δ_i over [t_i0, j clear of the point], and where
+        (+inf if vacuous)."""
+        if self.tau_ja <= 0.0:
             return math.inf, 0.0  # j is past the point before i enters
         rho = self.rho
         return cubic_argmin(
-            -a, -b - 3.0 * rho * a, -self.v0 - 2.0 * rho * b, self.q0, 0.0, min(self.tau_jn, tau_f)
+            -a, -b - 3.0 * rho * a, -self.v0 - 2.0 * rho * b, self.q0, 0.0, min(self.tau_ja, tau_f)
         )
 
     def holds_b(self, tau_f: float, a: float, b: float) -> bool:
-        """Case (B): i reaches p_i^n no later than t_B."""
+        """Case (B): i is clear of the point (its front at clear_i) no later than t_B."""
         v0, tau_jn = self.v0, self.tau_jn
-        if tau_jn < tau_f and cubic(a, b, v0, 0.0, tau_jn) < self.p_i:
-            return False  # j is at the point first
+        if tau_jn < tau_f and cubic(a, b, v0, 0.0, tau_jn) < self.clear_i:
+            return False  # j is at the point before i has left it
         tau_b = self._tau_b
         if tau_b != tau_b:  # NaN: not computed yet
             j, rho = self.j, self.rho
@@ -407,8 +436,8 @@ class _Lateral(_Check):
             t_jn = self.t0 + tau_jn
             tau_b = self._tau_b = j.t0 + first_negative(*slack_j, 0.0, t_jn - j.t0) - self.t0
         if tau_b >= tau_f:
-            return True  # i has left the zone, so passed p_i^n ≤ S, by t_B
-        return tau_b >= 0.0 and cubic(a, b, v0, 0.0, tau_b) >= self.p_i
+            return True  # i has left the zone, so passed clear_i ≤ S, by t_B
+        return tau_b >= 0.0 and cubic(a, b, v0, 0.0, tau_b) >= self.clear_i
 
     def state(self, tau_f: float, a: float, b: float) -> int:
         if self.slack_a(tau_f, a, b)[0] >= 0.0:
@@ -417,7 +446,7 @@ class _Lateral(_Check):
 
     def threshold_a(self, lo: float, hi: float) -> float:
         """Smallest T in (lo, hi] where (A) holds (inf if none); the window ends at τ_jn."""
-        return self._up_from_end(self.tau_jn, self.p_i - self.gamma, self.slack_a, lo, hi)
+        return self._up_from_end(self.tau_ja, self.p_i - self.gamma, self.slack_a, lo, hi)
 
     def threshold(self, lo: float, hi: float) -> tuple[float, str]:
         return self.threshold_a(lo, hi), ":A"
@@ -494,9 +523,9 @@ class _Reservation(_Lateral):
     def __init__(self, index: int, req: PlanRequest, con: ReservationConstraint) -> None:
         self.kind, self.index, self.v0, self.dist = "reserved", index, req.v0, req.S
         self.rho, self.gamma = req.safety.rho, req.safety.gamma
-        self.p_i, self.t0 = con.p_i, req.t0
+        self.p_i, self.clear_i, self.t0 = con.p_i, con.p_i, req.t0
         self.q0 = con.p_i - self.gamma - self.rho * req.v0
-        self.tau_jn = con.t_to - req.t0
+        self.tau_jn = self.tau_ja = con.t_to - req.t0
         self._tau_b = con.t_from - req.t0
 
     def holds_b(self, tau_f: float, a: float, b: float) -> bool:
@@ -552,7 +581,8 @@ def _relative(req: PlanRequest) -> PlanRequest:
     return replace(
         req, S=req.S - s0, s0=0.0,
         rear=tuple(replace(r, offset=r.offset + s0) for r in req.rear),
-        lateral=tuple(replace(c, p_i=c.p_i - s0) for c in req.lateral),
+        lateral=tuple(replace(c, p_i=c.p_i - s0, clear_i=None if c.clear_i is None
+                              else c.clear_i - s0) for c in req.lateral),
         merge=tuple(replace(m, p_i=m.p_i - s0, near_i=None if m.near_i is None
                             else max(m.near_i - s0, 0.0)) for m in req.merge),
         reserved=tuple(replace(r, p_i=r.p_i - s0) for r in req.reserved),
@@ -569,7 +599,8 @@ def _compile(req: PlanRequest) -> list[_Check]:
     """Every safety constraint and stretch limit of the request, compiled against i."""
     checks: list[_Check] = [_Rear(k, req, con) for k, con in enumerate(req.rear)]
     checks += (
-        _Lateral("lateral", k, req, lat.traj, lat.p_i, lat.p_j) for k, lat in enumerate(req.lateral)
+        _Lateral("lateral", k, req, lat.traj, lat.p_i, lat.p_j, lat.clear_i, lat.clear_j)
+        for k, lat in enumerate(req.lateral)
     )
     checks += (_Merge(k, req, mer) for k, mer in enumerate(req.merge))
     checks += (_Reservation(k, req, res) for k, res in enumerate(req.reserved))
@@ -595,7 +626,7 @@ def verify(req: PlanRequest, traj: Trajectory) -> str:
         if rear_slack(traj, con.traj, con.length, safety, con.offset, end=end) < 0.0:
             return f"rear:{k}"
     for k, lat in enumerate(req.lateral):
-        if lateral_slack(traj, lat.traj, lat.p_i, lat.p_j, safety) < 0.0:
+        if lateral_slack(traj, lat.traj, lat.p_i, lat.p_j, safety, *lat.clears) < 0.0:
             return f"lateral:{k}"
     for k, mer in enumerate(req.merge):
         if merge_slack(traj, mer.traj, mer.p_i, mer.p_j, req.length, mer.length, safety,

@@ -193,15 +193,19 @@ def lateral_b_slack(j: Trajectory, p_j: float, t_in: float, safety: Safety) -> f
     return lateral_a_slack(j, p_j, t_in, safety)
 
 
-def lateral_slack(i: Trajectory, j: Trajectory, p_i: float, p_j: float, safety: Safety) -> float:
+def lateral_slack(i: Trajectory, j: Trajectory, p_i: float, p_j: float, safety: Safety,
+                  clear_i: float | None = None, clear_j: float | None = None) -> float:
     """A slack that is ≥ 0 iff lateral safety holds at the conflict point: case (A) or (B).
 
-    It is A's slack when A holds (B's inverse is then not needed), else max(A, B).
+    A car is past the point when its front is at its `clear` (None: at the point, the
+    paper's rule): (A) holds until j is past, (B) until i is. It is A's slack when A holds
+    (B's inverse is then not needed), else max(A, B).
     """
-    a = lateral_a_slack(i, p_i, j.time_at(p_j), safety)
+    a = lateral_a_slack(i, p_i, j.time_at(p_j if clear_j is None else clear_j), safety)
     if a >= 0.0:
         return a
-    return max(a, lateral_b_slack(j, p_j, i.time_at(p_i), safety))
+    return max(a, lateral_b_slack(j, p_j, i.time_at(p_i if clear_i is None else clear_i),
+                                  safety))
 
 
 def reservation_slack(i: Trajectory, p_i: float, t_from: float, t_to: float,

@@ -163,7 +163,7 @@ def test_no_plan_is_not_held_and_names_the_vehicle():
     # the refused car is still on the lane: nobody behind it gets a plan until it leaves
     behind = coordinator.plan(PlanQuery("behind", "P2", 4.0, 0.4))
     assert not behind.feasible and behind.binding == "rear:tailgater"
-    assert coordinator.plan(PlanQuery("elsewhere", "P1", 4.0, 0.4)).feasible
+    assert coordinator.plan(PlanQuery("elsewhere", "P1", 2.0, 0.4)).feasible
     coordinator.exit("tailgater")  # "behind" was refused too and is still there
     assert coordinator.plan(PlanQuery("later", "P2", 5.0, 0.4)).binding == "rear:behind"
     for vehicle in ("behind", "later"):

@@ -197,7 +197,11 @@ def requests(draw: st.DrawFn, max_others: int = 10) -> PlanRequest:
         passage = nominal.time_at(p_i) + draw(st.floats(-3.0, 6.0))
         j = _retimed(_planned(draw, limits, dist_j, 0.0), p_j, passage)
         if kind == "lateral":
-            lateral.append(LateralConstraint(j, p_i, p_j))
+            # a car is past the point when its rear is (the coordinator's), or at its front
+            lam = draw(st.one_of(st.none(), st.floats(0.0, 0.2)))
+            clear = (None, None) if lam is None else (min(p_i + lam, dist),
+                                                      min(p_j + lam, dist_j))
+            lateral.append(LateralConstraint(j, p_i, p_j, *clear))
         else:
             # a shallow merge: the paths come close up to 0.6 m before the point (or not)
             near = draw(st.one_of(st.none(), st.floats(0.0, 0.6)))
@@ -340,6 +344,29 @@ def test_a_crossing_vehicle_makes_i_wait_case_a():
     t_jn = req.lateral[0].traj.time_at(4.6835)
     assert tr.time_at(2.2047) > t_jn  # i passes after j
     assert independently_ok(req, tr) and infeasible(req, result.T - 1e-4)
+
+
+def test_a_crossing_is_free_once_the_slow_cars_rear_has_passed_it():
+    # j crawls over the point at 0.15 m/s (0.1 m of car takes it 0.67 s); the paper's rule
+    # frees the point when j's front reaches it, and i, δ_i short of it then, would arrive
+    # while j's body is still on it
+    p_i, p_j, length = 2.2047, 0.6, 0.1  # j at the point at 4 s, past it at 4.67 s
+    crawler = Trajectory(0.0, 40.0 / 3.0, 0.0, 0.0, 0.15, 0.0)  # 2 m at 0.15 m/s
+    paper = PlanRequest(5.3, 0.4, 0.0, TESTBED, PAPER,
+                        lateral=(LateralConstraint(crawler, p_i, p_j),))
+    req = replace(paper, lateral=(LateralConstraint(crawler, p_i, p_j, p_i + length,
+                                                    p_j + length),))
+    before, after = plan(paper), plan(req)
+    assert isinstance(before, Plan) and isinstance(after, Plan)
+    assert after.binding == "lateral:0:A" and after.T > before.T
+    t_clear = crawler.time_at(p_j + length)
+    for result in (before, after):  # is i δ_i short of the point when j's rear is past it?
+        tr = result.trajectory
+        short = p_i - tr.position(t_clear) - (PAPER.gamma + PAPER.rho * tr.velocity(t_clear))
+        assert (short >= -1e-9) == (result is after)
+    assert independently_ok(req, after.trajectory) and infeasible(req, after.T - 1e-4)
+    with pytest.raises(ValueError, match="clear_j"):
+        LateralConstraint(crawler, p_i, p_j, clear_j=p_j - 0.01)
 
 
 def test_a_late_crossing_vehicle_lets_i_go_first_case_b():
