@@ -313,8 +313,14 @@ class World:
         path = cav.path
         front = cav.s + cav.params.front_offset
         x, y, reach2 = cav.x, cav.y, LOOK_AHEAD * LOOK_AHEAD
+        # a car ahead in the lane within LOOK_AHEAD is this near as the crow flies (a
+        # margin for the poses' distance from their paths): the cheap test first
+        far2 = (LOOK_AHEAD + cav.params.front_offset + REAR_OVERHANG + 0.1) ** 2
         for other in self._near(cav.path_id):
             if other is cav or not other.pose_ns:
+                continue
+            dx, dy = other.x - x, other.y - y
+            if dx * dx + dy * dy > far2:
                 continue
             if other.path_id == cav.path_id:
                 s_other = other.s
@@ -324,8 +330,7 @@ class World:
                     continue
                 s_other = s_on
             else:  # a person may drive off their path: where the car is
-                dx, dy = other.x - x, other.y - y
-                if dx * dx + dy * dy > reach2:  # the cheap test first: most cars are far
+                if dx * dx + dy * dy > reach2:
                     continue
                 pr = path.project(other.x, other.y, other.yaw, hint=cav.s,
                                   window=(0.1, LOOK_AHEAD))

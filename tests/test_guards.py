@@ -189,6 +189,26 @@ def test_the_lane_ahead_test_finds_what_projecting_every_body_finds(pid, at, off
     assert gap == _brute_obstacle(path, s, me, bodies)
 
 
+@given(st.sampled_from(sorted(CITY.paths)), st.floats(0.0, 1.0), st.floats(0.0, 0.7),
+       st.lists(st.tuples(st.floats(-1.0, 1.0), st.floats(-1.0, 1.0), st.floats(-math.pi, math.pi),
+                          st.floats(0.0, 0.7)), min_size=1, max_size=8))
+@settings(max_examples=examples(300), deadline=None)
+def test_the_brake_looks_only_as_far_as_its_speed_needs(pid, at, v, offsets):
+    """Scanning only for bodies nearer than `reach(v)` decides as the whole look-ahead does,
+    and finds the same gap wherever it is below that reach."""
+    path = CITY.paths[pid]
+    s = at * path.length
+    pose = path.pose(s)
+    me = BodyState("car1", T0, pose.x, pose.y, pose.heading)
+    bodies = [BodyState(f"car{k + 2}", T0, pose.x + dx, pose.y + dy, yaw, v=vb)
+              for k, (dx, dy, yaw, vb) in enumerate(offsets)]
+    within = aeb.reach(v)
+    full = aeb.obstacle_ahead(path, s, me, bodies, T0)
+    near = aeb.obstacle_ahead(path, s, me, bodies, T0, within=within)
+    assert min(near[0], within) == min(full[0], within)
+    assert aeb.must_brake(v, *near) == aeb.must_brake(v, *full)
+
+
 def test_must_brake_when_the_gap_is_less_than_the_stopping_distance():
     p = aeb.AebParams()
     v = 0.4

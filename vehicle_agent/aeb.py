@@ -33,13 +33,22 @@ class AebParams:
     max_age_s: float = 0.5  # [s] an older scene says nothing
 
 
+def reach(v: float, p: AebParams = AebParams()) -> float:
+    """[m] the largest body gap at which `must_brake` can hold for a car at speed v."""
+    return v * v / (2.0 * p.decel) + p.margin
+
+
 def obstacle_ahead(path: Path, s: float, me: BodyState, bodies: list[BodyState], now_ns: int,
-                   p: AebParams = AebParams()) -> tuple[float, float]:
+                   p: AebParams = AebParams(), within: float = math.inf) -> tuple[float, float]:
     """(body gap [m], its speed along the path [m/s]) of the nearest other body in the lane
     ahead of `me` (at path s); (inf, 0) if none. A stale position is conservative for a car
-    ahead that moves on; a body crossing the lane has no speed along it."""
+    ahead that moves on; a body crossing the lane has no speed along it.
+
+    `within` [m]: only a body whose gap may be less counts (the brake asks for `reach(v)`:
+    most of a city's bodies are then too far to project onto the lane at all)."""
     best, best_v = math.inf, 0.0
-    reach2 = (p.look_ahead + LAB_CAR.length) ** 2
+    # the gap is at least the rear axles' distance less a footprint's reach on either side
+    reach2 = min(p.look_ahead + LAB_CAR.length, within + 2.0 * (HALF_DIAGONAL + abs(CENTRE))) ** 2
     oldest = now_ns - p.max_age_s * NS
     mx, my = me.x, me.y
     # the lane ahead, measured once; past an open path's ends `project` extends it instead

@@ -248,7 +248,9 @@ class AgentCore:
             self.mode = "stopping"
             stop_s = ref.stop_s if isinstance(ref, StopRef) else None
             return self._controlled_stop(stop_s, steer, dt)
-        ahead = self._ahead(now_ns)  # the scene scanned once a tick: the AEB and the CACC law
+        # the scene scanned once a tick: the AEB, and the CACC law (which needs the whole gap)
+        ahead = self._ahead(now_ns, math.inf if isinstance(ref, FollowRef)
+                            else aeb.reach(self.speed, self.aeb_params))
         if ahead[0] != math.inf and aeb.must_brake(self.speed, *ahead, self.aeb_params):
             faults.append("aeb")
             self.mode = "stopping"
@@ -296,16 +298,17 @@ class AgentCore:
         return max(0.0, v + tau * a)
 
     # --- helpers --------------------------------------------------------------------
-    def _ahead(self, now_ns: int) -> tuple[float, float]:
+    def _ahead(self, now_ns: int, within: float) -> tuple[float, float]:
         """(body gap [m], its speed along the lane) of the nearest body in the lane ahead
-        within the AEB's reach, from the mocap scene; (inf, 0) if none."""
+        within the AEB's look-ahead and nearer than `within`, from the mocap scene; (inf, 0)
+        if none."""
         pose = self.pose
         if not self.scene or not self.track.path or pose is None:
             return math.inf, 0.0
         yaw = quaternion_yaw(pose.qx, pose.qy, pose.qz, pose.qw)
         me = BodyState(f"car{self.car_id}", pose.capture_ns, pose.x, pose.y, yaw)
         return aeb.obstacle_ahead(self.map.paths[self.track.path], self.track.s, me,
-                                  self.scene, now_ns, self.aeb_params)
+                                  self.scene, now_ns, self.aeb_params, within)
 
     def _steer_along_path(self, now_ns: int, dt: float) -> float:
         """Match the pose to the reference's path and compute the steering angle.
