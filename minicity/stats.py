@@ -10,8 +10,8 @@ import numpy as np
 
 class Normals:
     """Standard normals from one seeded stream, drawn from numpy in blocks: one at a time,
-    `random.gauss` was a few per cent of a 50-car city (the bodies take two a physics step,
-    the camera four a body a frame). Seeded from `rng` at the first draw."""
+    `random.gauss` was 3 % of a 50-car city (the bodies take two a physics step, 250 steps a
+    second, for every car). Seeded from `rng` at the first draw."""
 
     __slots__ = ("_rng", "_gen", "_left")
 

@@ -25,7 +25,6 @@ from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from minicity.stats import Normals
 from mocap_bridge.config import Dropouts, Emulation
 from mocap_bridge.observation import Frame, Observation
 
@@ -131,7 +130,7 @@ class EmulatedCamera:
         self._catch_up = max(1, int(CATCH_UP_S * rate_hz))  # [frames]
         seed = emulation.seed
         # One generator per body, seeded by name: adding a body never changes another's noise.
-        self._noise = {b: Normals(random.Random(f"noise:{seed}:{b}")) for b in self.bodies}
+        self._noise = {b: random.Random(f"noise:{seed}:{b}") for b in self.bodies}
         self._occlusion = {
             b: Occlusion(emulation.dropouts, random.Random(f"occlusion:{seed}:{b}"))
             for b in self.bodies
@@ -197,13 +196,13 @@ class EmulatedCamera:
                 self.occluded += 1
                 continue
             x, y, z, yaw = predict(st, t_ns)
-            g = self._noise[body]
-            yaw += sy * g() if sy else 0.0
+            g = self._noise[body].gauss
+            yaw += g(0.0, sy) if sy else 0.0
             half = 0.5 * yaw
             if sp:
-                x += sp * g()
-                y += sp * g()
-                z += sp * g()
+                x += g(0.0, sp)
+                y += g(0.0, sp)
+                z += g(0.0, sp)
             frame.append(
                 Observation(
                     body, k, t_ns, latency, x, y, z, 0.0, 0.0, math.sin(half), math.cos(half)
