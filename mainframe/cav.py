@@ -398,6 +398,16 @@ class CavCore:
         if self.params.controller == "baseline":
             if d <= self.params.baseline_range:
                 self.mode = "baseline"
+            elif self.mode == "release":
+                # no coordinator orders the run-ups: one that would close on the car ahead
+                # (IDM would brake for it) gives way to IDM (seen: beltway cars released
+                # behind later ones drove their run-ups into them, on the brake each time)
+                gap, v_lead = others.leader(self)
+                a = acceleration(self.v, gap, v_lead, self._idm_here())
+                if gap != math.inf and a < 0.0:
+                    self.mode = "cruise"
+                    self._v_cmd = self.v
+                    return self._speed_ref(a, 0.0)
             return None
         if self._leader_too_close(others):
             # off the run-up's schedule, no plan asked for: a plan's run-up would drive at

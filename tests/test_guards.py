@@ -73,6 +73,23 @@ def test_a_run_up_behind_a_stopped_car_turns_to_following_it(world: World):
     assert ref.accel < 0.0  # braking for it
 
 
+def test_a_baseline_run_up_closing_on_a_slow_car_gives_way_to_idm():
+    """No coordinator orders a baseline's run-ups: one behind a car still moving, but
+    slowly, follows it under IDM instead of driving into it (the 50-car city's beltway)."""
+    world = World(load_scenario("corridor", "baseline"), epoch_ns=0)
+    lead, me = world.cavs["1"], world.cavs["2"]  # both on E, 2 behind 1
+    me.zone = lead.zone = me.zones()[0]
+    at = me.zone.entry - me.params.front_offset - me.params.baseline_range - 2.0
+    for far, mode in ((1.5, "release"), (0.3, "cruise")):
+        me.mode = "release"
+        _put(me, at, 0.3, 3.0)
+        _put(lead, at + far, 0.1, 3.0)
+        ref = me._approach(3 * NS, world.others())
+        assert me.mode == mode, far
+        assert (ref is not None and ref.kind == "speed" and ref.accel < 0.0) == (
+            mode == "cruise")
+
+
 def test_no_plan_is_asked_for_behind_a_car_stopped_at_the_entry(world: World):
     """A plan's run-up to the entry would drive at the car standing there: it follows it."""
     lead, me = world.cavs["1"], world.cavs["2"]

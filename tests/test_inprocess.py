@@ -92,8 +92,8 @@ def test_a_paused_node_runs_what_fell_due_once_on_resume_and_a_dead_one_never():
 def test_the_wall_clock_calls_in_its_thread_and_closes():
     clock = WallClock()
     done: list[int] = []
+    start = clock.now_ns()  # before the call is made: it is due 10 ms after that, not after this
     clock.call_after(0.01, lambda: done.append(clock.now_ns()))
-    start = clock.now_ns()
     periodic = clock.every(5 * MS, lambda: done.append(0))
     deadline = start + 2 * NS
     while len([d for d in done if d]) < 1 and clock.now_ns() < deadline:
