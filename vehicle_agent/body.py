@@ -15,7 +15,8 @@ import math
 import random
 from dataclasses import dataclass, field
 
-from minicity.stats import Normals
+import numpy as np
+
 from vehicle_agent.car import LAB_CAR, CarParams
 
 
@@ -50,10 +51,17 @@ class Body:
     rng: random.Random = field(default_factory=lambda: random.Random(0))
     _speed_dist: float = 0.0  # OU states, unit variance
     _yaw_dist: float = 0.0
-    _normal: Normals = field(init=False)
+    _normals: list[float] = field(default_factory=list)  # drawn ahead, taken from the end
+    _gen: np.random.Generator | None = None  # seeded from `rng` at the first draw
 
-    def __post_init__(self) -> None:
-        self._normal = Normals(self.rng)
+    def _normal(self) -> float:
+        """A standard normal, drawn in blocks (one at a time, `random.gauss` was 3 % of a
+        50-car city: the physics takes two a step, 250 steps a second, for every car)."""
+        if not self._normals:
+            if self._gen is None:
+                self._gen = np.random.default_rng(self.rng.getrandbits(64))
+            self._normals = self._gen.standard_normal(1024).tolist()
+        return self._normals.pop()
 
     def _ou(self, value: float, tau: float, dt: float) -> float:
         """One exact step of a unit-variance Ornstein–Uhlenbeck process."""
