@@ -393,8 +393,9 @@ class _Lateral(_Check):
     (B) needs p_j^n − p_j − δ_j ≥ 0 on [t_j0, t_i^n]. That holds iff t_i^n ≤ t_B, the end of
     the first stretch from t_j0 on where j's slack is non-negative, i.e. iff p_i(t_B) ≥ p_i^n
     (p_i is increasing): no inverse of i's cubic per trial T. t_B depends on j alone, so it is
-    computed once, when first needed. (B) also fails outright if i is short of the point when
-    j reaches it (t_B ≤ t_j^n), which one cubic evaluation tells.
+    computed once, when first needed. (B) also fails outright if i is not clear of the point
+    when j reaches it (t_B ≤ t_j^n), which one cubic evaluation tells. With `clear_i` set, i
+    must be clear of the point (its front there), not just at it.
     """
 
     __slots__ = ("p_i", "clear_i", "q0", "tau_jn", "tau_ja", "j", "p_j", "t0", "gamma",
@@ -445,7 +446,8 @@ class _Lateral(_Check):
         return HOLDS_DOWN if self.holds_b(tau_f, a, b) else VIOLATED
 
     def threshold_a(self, lo: float, hi: float) -> float:
-        """Smallest T in (lo, hi] where (A) holds (inf if none); the window ends at τ_jn."""
+        """Smallest T in (lo, hi] where (A) holds (inf if none); the window ends when j is
+        clear of the point (τ_ja)."""
         return self._up_from_end(self.tau_ja, self.p_i - self.gamma, self.slack_a, lo, hi)
 
     def threshold(self, lo: float, hi: float) -> tuple[float, str]:
